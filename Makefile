@@ -1,0 +1,38 @@
+# plan2pcd: `make demo` builds the bundled sample drawing into a map; `make test` runs lint, types and tests.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+DEMO   := out/demo
+
+.PHONY: demo test lint bench clean
+
+$(VENV)/.base: pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --disable-pip-version-check -e .
+	touch $@
+
+$(VENV)/.test: pyproject.toml
+	./scripts/install-system-deps.sh
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --disable-pip-version-check -e '.[test]'
+	touch $@ $(VENV)/.base
+
+demo: $(VENV)/.base
+	$(BIN)/plan2pcd sample $(DEMO) --force
+	$(BIN)/plan2pcd build --recipe $(DEMO)/factory_recipe.yaml -o $(DEMO)/factory.pcd \
+		--preview $(DEMO)/factory_preview.png --force
+	$(BIN)/plan2pcd inspect $(DEMO)/factory.pcd
+	@echo "demo outputs in $(DEMO)/: factory.pcd (map), factory.yaml (recipe and report), factory_preview.png"
+
+lint: $(VENV)/.test
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/mypy
+
+test: lint
+	$(BIN)/pytest -q
+
+bench: $(VENV)/.test
+	$(BIN)/python benchmarks/bench_build.py
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,3 @@
+from plan2pcd.cli import main
+
+main()

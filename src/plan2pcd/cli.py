@@ -1,0 +1,411 @@
+"""The ``plan2pcd`` command line: thin wrappers over the library's public functions."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import click
+import typer
+
+from plan2pcd import __version__
+from plan2pcd.errors import ParameterError, Plan2PcdError
+from plan2pcd.modes import Binarization, PcdEncoding, WallMode
+from plan2pcd.recipe import Extrusion, Preprocess, Sampling
+
+log = logging.getLogger("plan2pcd")
+
+app = typer.Typer(
+    name="plan2pcd",
+    help="NDT-ready 3D point cloud (PCD) maps from floor plan drawings.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+SCALE = "Scale and placement"
+INK = "Finding the walls"
+SAMPLING = "Sampling"
+HEIGHT = "Height"
+OUT = "Output"
+
+
+def _default(model: Any, name: str) -> Any:
+    value = model.model_fields[name].default
+    return value.value if hasattr(value, "value") else value
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"plan2pcd {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """NDT-ready 3D point cloud (PCD) maps from floor plan drawings."""
+
+
+def _floats(text: str, n: int, what: str) -> list[float]:
+    parts = text.replace(",", " ").split()
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != n:
+        raise ParameterError(f"expected {what}, got {text!r}")
+    return values
+
+
+def parse_pair(text: str) -> dict[str, Any]:
+    """``"X1,Y1 X2,Y2 LENGTH_M"`` as a scale pair."""
+    v = _floats(text, 5, '--pair as "X1,Y1 X2,Y2 LENGTH_M" (pixels, pixels, metres)')
+    return {"p1_px": (v[0], v[1]), "p2_px": (v[2], v[3]), "length_m": v[4]}
+
+
+def parse_rect(text: str, option: str) -> tuple[int, int, int, int]:
+    """``"X0,Y0,X1,Y1"`` in pixels."""
+    v = _floats(text, 4, f"{option} as X0,Y0,X1,Y1 in pixels")
+    if not all(x.is_integer() for x in v):
+        raise ParameterError(f"expected {option} as whole pixels X0,Y0,X1,Y1, got {text!r}")
+    return (int(v[0]), int(v[1]), int(v[2]), int(v[3]))
+
+
+def _help_default(model: Any, name: str, text: str) -> str:
+    return f"{text} [default: {_default(model, name)}]"
+
+
+@app.command()
+def build(
+    drawing: Annotated[Path | None, typer.Argument(help="The drawing: PNG, JPEG, TIFF, BMP or PGM.")] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="The PCD map to write.", rich_help_panel=OUT)] = Path(
+        "map.pcd"
+    ),
+    recipe: Annotated[
+        Path | None,
+        typer.Option(help="Rebuild exactly from a recipe (the map.yaml written beside a map).", rich_help_panel=OUT),
+    ] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.", rich_help_panel=OUT)] = False,
+    preview: Annotated[
+        Path | None, typer.Option(help="Write a PNG of what was taken as wall over the drawing.", rich_help_panel=OUT)
+    ] = None,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="No progress and no summary.", rich_help_panel=OUT)
+    ] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.", rich_help_panel=OUT)] = False,
+    metres_per_pixel: Annotated[
+        float | None, typer.Option(help="Scale: metres per pixel.", rich_help_panel=SCALE)
+    ] = None,
+    dpi: Annotated[
+        float | None, typer.Option(help="Scale: scan resolution, with --drawing-scale.", rich_help_panel=SCALE)
+    ] = None,
+    drawing_scale: Annotated[
+        float | None, typer.Option(help="Scale: N of a 1:N drawing, with --dpi.", rich_help_panel=SCALE)
+    ] = None,
+    pair: Annotated[
+        list[str] | None,
+        typer.Option(
+            help='Scale: "X1,Y1 X2,Y2 LENGTH_M", two pixel positions and their true distance. Repeatable: '
+            "least squares, with each pair's residual in the report.",
+            rich_help_panel=SCALE,
+        ),
+    ] = None,
+    origin: Annotated[
+        str | None,
+        typer.Option(
+            help="X,Y: the pixel that becomes the map origin [default: bottom-left corner].", rich_help_panel=SCALE
+        ),
+    ] = None,
+    rotate: Annotated[
+        float | None, typer.Option(help="Rotate the map by DEG about the origin, anticlockwise.", rich_help_panel=SCALE)
+    ] = None,
+    binarization: Annotated[
+        Binarization | None,
+        typer.Option(
+            help=_help_default(Preprocess, "binarization", "How ink is told from paper."), rich_help_panel=INK
+        ),
+    ] = None,
+    threshold: Annotated[
+        int | None,
+        typer.Option(help="Fixed binarization: pixels darker than this (0-255) are ink.", rich_help_panel=INK),
+    ] = None,
+    block_size: Annotated[
+        int | None,
+        typer.Option(
+            help=_help_default(Preprocess, "block_size_px", "Adaptive binarization: window, odd px."),
+            rich_help_panel=INK,
+        ),
+    ] = None,
+    adaptive_offset: Annotated[
+        float | None,
+        typer.Option(
+            help=_help_default(Preprocess, "adaptive_offset", "Adaptive binarization: offset."), rich_help_panel=INK
+        ),
+    ] = None,
+    invert: Annotated[bool, typer.Option("--invert", help="Light ink on dark paper.", rich_help_panel=INK)] = False,
+    wall_color: Annotated[
+        str | None, typer.Option(help="Take only ink of this colour as wall: #RRGGBB or R,G,B.", rich_help_panel=INK)
+    ] = None,
+    color_tolerance: Annotated[
+        float | None,
+        typer.Option(
+            help=_help_default(Preprocess, "color_tolerance", "RGB distance for --wall-color."), rich_help_panel=INK
+        ),
+    ] = None,
+    min_area: Annotated[
+        int | None,
+        typer.Option(help="Drop ink components smaller than this many pixels (text, symbols).", rich_help_panel=INK),
+    ] = None,
+    min_thickness: Annotated[
+        int | None,
+        typer.Option(
+            help="Drop strokes thinner than this many pixels (dimension lines, hatching).", rich_help_panel=INK
+        ),
+    ] = None,
+    ignore: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="X0,Y0,X1,Y1: a pixel region to ignore (legend, title block). Repeatable.", rich_help_panel=INK
+        ),
+    ] = None,
+    crop: Annotated[
+        str | None, typer.Option(help="X0,Y0,X1,Y1: use only this pixel region.", rich_help_panel=INK)
+    ] = None,
+    walls: Annotated[
+        WallMode | None,
+        typer.Option(
+            help=_help_default(Sampling, "walls", "fill: every wall pixel; outline: wall faces only."),
+            rich_help_panel=SAMPLING,
+        ),
+    ] = None,
+    gap: Annotated[
+        float | None,
+        typer.Option(help=_help_default(Sampling, "gap_m", "Point spacing in metres."), rich_help_panel=SAMPLING),
+    ] = None,
+    spacing_tolerance: Annotated[
+        float | None,
+        typer.Option(
+            help=_help_default(
+                Sampling, "spacing_tolerance", "Neighbours along a wall are at most gap x (1 + this) apart."
+            ),
+            rich_help_panel=SAMPLING,
+        ),
+    ] = None,
+    jitter: Annotated[
+        float | None,
+        typer.Option(
+            help="Random alignment: Gaussian offset (metres, standard deviation) off the wall lines.",
+            rich_help_panel=SAMPLING,
+        ),
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of the random alignment.", rich_help_panel=SAMPLING)] = None,
+    z_min: Annotated[
+        float | None,
+        typer.Option(help=_help_default(Extrusion, "z_min_m", "Lowest wall points, metres."), rich_help_panel=HEIGHT),
+    ] = None,
+    height: Annotated[
+        float | None,
+        typer.Option(help=_help_default(Extrusion, "height_m", "Highest wall points, metres."), rich_help_panel=HEIGHT),
+    ] = None,
+    z_gap: Annotated[
+        float | None, typer.Option(help="Vertical spacing, metres [default: the gap].", rich_help_panel=HEIGHT)
+    ] = None,
+    floor: Annotated[
+        bool,
+        typer.Option(
+            "--floor", help="Add floor points over the free space inside the building.", rich_help_panel=HEIGHT
+        ),
+    ] = False,
+    floor_close: Annotated[
+        float | None,
+        typer.Option(
+            help=_help_default(
+                Extrusion, "floor_close_m", "Openings narrower than this (m) close the building for --floor."
+            ),
+            rich_help_panel=HEIGHT,
+        ),
+    ] = None,
+    pcd_format: Annotated[
+        PcdEncoding | None, typer.Option("--format", help="PCD encoding [default: binary].", rich_help_panel=OUT)
+    ] = None,
+    intensity: Annotated[
+        float | None, typer.Option(help="Add an intensity field with this value.", rich_help_panel=OUT)
+    ] = None,
+) -> None:
+    """Build a PCD map from a drawing (or rebuild one exactly from its recipe)."""
+    from plan2pcd.build import STEPS, build_map
+    from plan2pcd.drawing import parse_colour
+    from plan2pcd.recipe import BuildRecipe, load_recipe
+
+    options: dict[str, Any] = {
+        "metres_per_pixel": metres_per_pixel,
+        "dpi": dpi,
+        "drawing_scale": drawing_scale,
+        "pairs": [parse_pair(p) for p in pair] if pair else None,
+        "origin_px": tuple(_floats(origin, 2, "--origin as X,Y in pixels")) if origin else None,
+        "rotate_deg": rotate,
+        "binarization": binarization,
+        "threshold": threshold,
+        "block_size_px": block_size,
+        "adaptive_offset": adaptive_offset,
+        "invert": invert or None,
+        "wall_color": parse_colour(wall_color) if wall_color else None,
+        "color_tolerance": color_tolerance,
+        "min_area_px": min_area,
+        "min_thickness_px": min_thickness,
+        "ignore": [parse_rect(r, "--ignore") for r in ignore] if ignore else None,
+        "crop": parse_rect(crop, "--crop") if crop else None,
+        "walls": walls,
+        "gap_m": gap,
+        "spacing_tolerance": spacing_tolerance,
+        "jitter_m": jitter,
+        "seed": seed,
+        "z_min_m": z_min,
+        "height_m": height,
+        "z_gap_m": z_gap,
+        "floor": floor or None,
+        "floor_close_m": floor_close,
+        "format": pcd_format,
+        "intensity": intensity,
+    }
+    given = {k: v for k, v in options.items() if v is not None}
+    if threshold is not None and binarization is None:
+        given["binarization"] = Binarization.FIXED
+    if recipe is not None:
+        if drawing is not None or given:
+            raise ParameterError("--recipe rebuilds a map exactly: give only -o, --force, --preview and -q with it")
+        the_recipe = load_recipe(recipe)
+    else:
+        if drawing is None:
+            raise ParameterError("expected a DRAWING (or --recipe map.yaml), got neither")
+        the_recipe = BuildRecipe.create(drawing, **given)
+
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True, quiet=quiet)
+    with Progress(
+        TextColumn("{task.description:<8}"), BarColumn(), TimeElapsedColumn(), console=console, transient=True
+    ) as bar:
+        task = bar.add_task("build", total=len(STEPS))
+        seen: list[str] = []
+
+        def on_step(name: str) -> None:
+            if seen:
+                bar.advance(task)
+            seen.append(name)
+            bar.update(task, description=name)
+
+        result = build_map(the_recipe, output, force=force, preview=preview, progress=on_step)
+    if json_out:
+        typer.echo(json.dumps(result.report, indent=2))
+    elif not quiet:
+        _print_build_summary(result)
+
+
+def _print_build_summary(result: Any) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    rep = result.report
+    fig = rep["figures"]
+    table = Table(title="plan2pcd build", show_header=False, title_justify="left")
+    table.add_column(style="bold")
+    table.add_column()
+    table.add_row("map", str(result.map_path))
+    table.add_row("recipe", str(result.recipe_path))
+    if result.preview_path:
+        table.add_row("preview", str(result.preview_path))
+    table.add_row("scale", f"{rep['scale']['metres_per_pixel']:.6g} m/px ({rep['scale']['source']})")
+    for i, p in enumerate(rep["scale"]["pairs"], 1):
+        table.add_row(
+            f"  pair {i}",
+            f"{p['length_m']:g} m measured, {p['scaled_m']:.4f} m scaled, residual {p['residual_m']:+.4f} m",
+        )
+    table.add_row(
+        "points",
+        f"{fig['points']:,} ({fig['wall_points_2d']:,} wall points x {fig['z_levels']} levels"
+        + (f" + {fig['floor_points']:,} floor" if fig["floor_points"] else "")
+        + ")",
+    )
+    lo, hi = fig["bounds_min"], fig["bounds_max"]
+    table.add_row("bounds", f"x {lo[0]:.2f}..{hi[0]:.2f}  y {lo[1]:.2f}..{hi[1]:.2f}  z {lo[2]:.2f}..{hi[2]:.2f} m")
+    table.add_row("time", f"{sum(rep['timings_s'].values()):.2f} s")
+    Console().print(table)
+
+
+@app.command()
+def inspect(
+    pcd: Annotated[Path, typer.Argument(help="A PCD file.")],
+    json_out: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
+) -> None:
+    """Points, bounds, fields, encoding and nearest-neighbour spacing of a PCD map."""
+    from plan2pcd.inspect import inspect_pcd
+
+    info = inspect_pcd(pcd)
+    if json_out:
+        typer.echo(json.dumps(info.to_dict(), indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{pcd}", show_header=False, title_justify="left")
+    table.add_column(style="bold")
+    table.add_column()
+    table.add_row("points", f"{info.points:,}")
+    table.add_row("fields", " ".join(info.fields))
+    table.add_row("encoding", info.encoding)
+    lo, hi = info.bounds_min, info.bounds_max
+    table.add_row("bounds", f"x {lo[0]:.3f}..{hi[0]:.3f}  y {lo[1]:.3f}..{hi[1]:.3f}  z {lo[2]:.3f}..{hi[2]:.3f} m")
+    if info.spacing:
+        s = info.spacing
+        table.add_row(
+            "spacing",
+            f"nearest neighbour min {s.min:.3f}  median {s.median:.3f}  mean {s.mean:.3f}  p95 {s.p95:.3f}  "
+            f"max {s.max:.3f} m ({s.sampled:,} points)",
+        )
+    Console().print(table)
+
+
+@app.command()
+def sample(
+    folder: Annotated[Path, typer.Argument(help="Folder to write the sample into (created if missing).")],
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing files.")] = False,
+) -> None:
+    """Write the bundled sample factory drawing, its ground truth and a build recipe into FOLDER."""
+    from plan2pcd.sample import write_sample
+
+    for path in write_sample(folder, force=force):
+        typer.echo(str(path))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; known errors print one line and exit with status 1."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
+    try:
+        code = app(args=argv, prog_name="plan2pcd", standalone_mode=False)
+    except Plan2PcdError as exc:
+        typer.echo(f"plan2pcd: error: {exc}", err=True)
+        code = 1
+    except click.exceptions.NoArgsIsHelpError as exc:
+        typer.echo(exc.ctx.get_help() if exc.ctx else str(exc))
+        code = 0
+    except click.UsageError as exc:
+        typer.echo(f"plan2pcd: error: {exc.format_message()}", err=True)
+        code = 1
+    except click.exceptions.Abort:
+        typer.echo("plan2pcd: aborted", err=True)
+        code = 130
+    except MemoryError:
+        typer.echo("plan2pcd: error: out of memory (crop the drawing or use a larger gap)", err=True)
+        code = 1
+    if argv is None:
+        sys.exit(code if isinstance(code, int) else 0)
+    return code if isinstance(code, int) else 0

@@ -1,0 +1,55 @@
+"""From 2D wall points to a 3D cloud: points repeated in height, and optional floor points.
+
+Pure functions over numpy arrays.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from plan2pcd.errors import ParameterError
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def z_levels(z_min: float, z_max: float, z_gap: float) -> FloatArray:
+    """Heights from ``z_min`` to ``z_max`` (both included when ``z_max - z_min`` is a multiple of ``z_gap``)."""
+    if not z_gap > 0:
+        raise ParameterError(f"z gap must be positive, got {z_gap}")
+    if not z_max > z_min:
+        raise ParameterError(f"wall height must be above z-min ({z_min:g} m), got {z_max:g} m")
+    n = int(np.floor((z_max - z_min) / z_gap + 1e-9)) + 1
+    return z_min + z_gap * np.arange(n, dtype=np.float64)
+
+
+def extrude(points_xy: FloatArray, levels: FloatArray) -> FloatArray:
+    """Every 2D point repeated at every height: ``(N * len(levels), 3)``, level by level."""
+    n = len(points_xy)
+    out = np.empty((n * len(levels), 3), dtype=np.float64)
+    for i, z in enumerate(levels):
+        out[i * n : (i + 1) * n, :2] = points_xy
+        out[i * n : (i + 1) * n, 2] = z
+    return out
+
+
+def interior_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDArray[np.bool_]:
+    """Free cells inside the building on a grid of cells (1 = wall in ``occupied``).
+
+    Openings in the outer walls narrower than ``close_cells`` (doors, gates) are closed first; then every free
+    cell that the outside cannot reach is inside.
+    """
+    occ = (occupied > 0).astype(np.uint8)
+    if close_cells > 1:
+        k = close_cells | 1  # odd, so the closing has a centre and does not shift the walls
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+        closed = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, kernel)
+    else:
+        closed = occ
+    padded = cv2.copyMakeBorder(closed, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    flood = padded.copy()
+    ff_mask = np.zeros((padded.shape[0] + 2, padded.shape[1] + 2), dtype=np.uint8)
+    cv2.floodFill(flood, ff_mask, (0, 0), 2)
+    outside = flood[1:-1, 1:-1] == 2
+    return np.asarray(~outside & (occ == 0), dtype=np.bool_)

@@ -1,0 +1,121 @@
+"""Reading drawings: PNG, JPEG (EXIF orientation applied), TIFF, BMP, PGM/PPM; colour or grey; 8 or 16 bit."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+import psutil
+from PIL import Image, UnidentifiedImageError
+
+from plan2pcd.errors import InputError
+
+SUPPORTED_FORMATS = {"PNG": "PNG", "JPEG": "JPEG", "MPO": "JPEG", "TIFF": "TIFF", "BMP": "BMP", "PPM": "PGM/PPM"}
+# Bytes of working memory a build needs per pixel of the drawing: the decoded image (up to 3 bytes), the mask
+# and one temporary of the same size, with headroom for the decoder.
+BYTES_PER_PIXEL_GREY = 4
+BYTES_PER_PIXEL_COLOUR = 12
+
+
+@dataclass(frozen=True)
+class DrawingInfo:
+    """What the file's header says: format, size in pixels (width, height), mode."""
+
+    path: Path
+    format: str
+    width: int
+    height: int
+    mode: str
+
+
+def probe(path: Path) -> DrawingInfo:
+    """Check that ``path`` is a readable drawing of a supported format, without decoding its pixels."""
+    if not path.exists():
+        raise InputError(f"drawing not found: {path}")
+    if not path.is_file():
+        raise InputError(f"expected a drawing file, got a directory: {path}")
+    Image.MAX_IMAGE_PIXELS = None  # the memory check below replaces Pillow's fixed decompression-bomb limit
+    try:
+        with Image.open(path) as im:
+            fmt, (w, h), mode = im.format or "?", im.size, im.mode
+    except UnidentifiedImageError:
+        raise InputError(f"{path}: not an image of a supported format (expected PNG, JPEG, TIFF, BMP or PGM)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the image: {exc}") from None
+    if fmt not in SUPPORTED_FORMATS:
+        raise InputError(f"{path}: {fmt} images are not supported (expected PNG, JPEG, TIFF, BMP or PGM)")
+    return DrawingInfo(path, SUPPORTED_FORMATS[fmt], int(w), int(h), mode)
+
+
+def check_memory(info: DrawingInfo, colour: bool) -> None:
+    """Refuse a drawing whose build would need more memory than the machine has available."""
+    per_px = BYTES_PER_PIXEL_COLOUR if colour else BYTES_PER_PIXEL_GREY
+    need = info.width * info.height * per_px
+    available = psutil.virtual_memory().available
+    if need > available:
+        raise InputError(
+            f"{info.path}: a {info.width} x {info.height} px drawing needs about {need / 2**30:.1f} GiB to build, "
+            f"but only {available / 2**30:.1f} GiB of memory is available (crop it, or scan it at a lower dpi)"
+        )
+
+
+def read_drawing(path: Path, colour: bool = False) -> npt.NDArray[np.uint8]:
+    """The drawing as an ``(H, W)`` grey or ``(H, W, 3)`` BGR uint8 array, EXIF orientation applied.
+
+    Transparent pixels count as white paper. 16-bit images are reduced to 8 bits.
+    """
+    info = probe(path)
+    check_memory(info, colour)
+    has_alpha = info.mode in ("RGBA", "LA", "PA") or (info.mode == "P" and _palette_has_alpha(path))
+    img: npt.NDArray[np.uint8] | None
+    if has_alpha:
+        img = _read_with_alpha(path, colour)
+    else:
+        flags = cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE
+        img = cv2.imread(str(path), flags)
+    if img is None or img.size == 0:
+        raise InputError(f"{path}: the {info.format} file is corrupt or truncated: its pixels could not be decoded")
+    if info.width * info.height != img.shape[0] * img.shape[1]:
+        raise InputError(
+            f"{path}: decoded {img.shape[1]} x {img.shape[0]} px, the header says {info.width} x {info.height}"
+        )
+    return np.ascontiguousarray(img, dtype=np.uint8)
+
+
+def _palette_has_alpha(path: Path) -> bool:
+    with Image.open(path) as im:
+        return "transparency" in im.info
+
+
+def _read_with_alpha(path: Path, colour: bool) -> npt.NDArray[np.uint8]:
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        with Image.open(path) as im:
+            img = cv2.cvtColor(np.asarray(im.convert("RGBA")), cv2.COLOR_RGBA2BGRA)
+    if img.dtype != np.uint8:
+        img = (img / 257).astype(np.uint8)
+    if img.ndim == 2:
+        return np.asarray(img if not colour else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
+    if img.shape[2] == 2:  # grey + alpha
+        grey, alpha = img[..., 0].astype(np.float32), img[..., 1].astype(np.float32) / 255.0
+        out = (grey * alpha + 255.0 * (1.0 - alpha)).round().astype(np.uint8)
+        return np.asarray(out if not colour else cv2.cvtColor(out, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
+    bgr = img[..., :3].astype(np.float32)
+    if img.shape[2] == 4:
+        alpha = img[..., 3:4].astype(np.float32) / 255.0
+        bgr = bgr * alpha + 255.0 * (1.0 - alpha)
+    out = bgr.round().astype(np.uint8)
+    return np.asarray(out if colour else cv2.cvtColor(out, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes, as hex."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -1,0 +1,28 @@
+"""The named modes of a build. A light module, so the command line can show them without loading OpenCV."""
+
+from __future__ import annotations
+
+from enum import Enum
+
+
+class Binarization(str, Enum):
+    """How grey levels become ink or paper."""
+
+    OTSU = "otsu"
+    FIXED = "fixed"
+    ADAPTIVE = "adaptive"
+
+
+class WallMode(str, Enum):
+    """Which wall pixels become map points."""
+
+    FILL = "fill"  # every pixel of wall ink (the paper's method)
+    OUTLINE = "outline"  # only the ink pixels that touch free space: the surfaces a LiDAR sees
+
+
+class PcdEncoding(str, Enum):
+    """The PCD ``DATA`` line."""
+
+    ASCII = "ascii"
+    BINARY = "binary"
+    BINARY_COMPRESSED = "binary_compressed"
