@@ -38,7 +38,7 @@ from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.extrude import extrude, interior_cells, z_levels
 from plan2pcd.imageio import file_sha256, probe, read_drawing
 from plan2pcd.outputs import check_writable, write_atomic
-from plan2pcd.pcd import encode_pcd
+from plan2pcd.pcd import data_encoding, encode_pcd
 from plan2pcd.recipe import BuildRecipe, Scale
 from plan2pcd.sampling import cell_links, jitter, upsample_links, voxel_grid_2d
 
@@ -176,6 +176,7 @@ def build_map(
         with step("write"):
             data = encode_pcd(points, recipe.output.format, _intensity(recipe, len(points)))
             write_atomic(out_path, data, force)
+            report["figures"]["encoding"] = data_encoding(data)
             rpath = recipe_path_for(out_path)
             write_atomic(rpath, recipe_yaml(saved_recipe, report, rpath).encode("utf-8"), force)
         result.map_path, result.recipe_path = out_path, rpath

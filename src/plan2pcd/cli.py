@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 from typing import Annotated, Any
 
-import click
 import typer
+from typer.exceptions import TyperException  # typer's usage errors derive from it
 
 from plan2pcd import __version__
 from plan2pcd.errors import ParameterError, Plan2PcdError
@@ -394,15 +394,18 @@ def main(argv: list[str] | None = None) -> int:
     except Plan2PcdError as exc:
         typer.echo(f"plan2pcd: error: {exc}", err=True)
         code = 1
-    except click.exceptions.NoArgsIsHelpError as exc:
-        typer.echo(exc.ctx.get_help() if exc.ctx else str(exc))
-        code = 0
-    except click.UsageError as exc:
-        typer.echo(f"plan2pcd: error: {exc.format_message()}", err=True)
-        code = 1
-    except click.exceptions.Abort:
+    except typer.Abort:
         typer.echo("plan2pcd: aborted", err=True)
         code = 130
+    except TyperException as exc:
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
+            typer.echo(ctx.get_help())
+            code = 0
+        else:
+            message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+            typer.echo(f"plan2pcd: error: {' '.join(message.split())}", err=True)
+            code = 1
     except MemoryError:
         typer.echo("plan2pcd: error: out of memory (crop the drawing or use a larger gap)", err=True)
         code = 1

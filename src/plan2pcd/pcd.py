@@ -70,6 +70,11 @@ def write_pcd(
     write_atomic(Path(path), encode_pcd(points, encoding, intensity), force)
 
 
+def data_encoding(raw: bytes) -> str:
+    """The ``DATA`` line of PCD bytes. pypcd4 writes ``binary`` where LZF cannot make the data smaller."""
+    return _header(raw[:4096]).get("DATA", "").lower()
+
+
 def _header(raw: bytes) -> dict[str, str]:
     header: dict[str, str] = {}
     for line in raw.split(b"\n"):

@@ -196,6 +196,8 @@ def _one_line(exc: ValidationError) -> str:
         msg = str(err["msg"]).removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
             msg = "unknown key (misspelled?)"
+        if err["type"] not in ("extra_forbidden", "missing", "value_error") and "input" in err:
+            msg = f"{msg}, got {err['input']!r}"
         parts.append(f"{loc}: {msg}" if loc else msg)
     return "invalid recipe: " + "; ".join(parts)
 

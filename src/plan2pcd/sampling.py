@@ -8,6 +8,7 @@ A cell of side ``cell_px`` holds pixel (col, row) when ``floor((col + 0.5) / cel
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numba
@@ -15,6 +16,10 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.errors import ParameterError
+
+if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    # Open3D's wheel brings an older TBB than numba accepts; prefer OpenMP and skip the warning.
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]

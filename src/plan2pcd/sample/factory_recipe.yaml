@@ -2,6 +2,7 @@ version: 1
 drawing: factory.png
 preprocess:
   min_thickness_px: 4
+  min_area_px: 200
   ignore:
   - [1640, 1560, 2360, 1780]
 scale:

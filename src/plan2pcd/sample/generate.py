@@ -195,7 +195,7 @@ def recipe() -> dict[str, Any]:
     return {
         "version": 1,
         "drawing": "factory.png",
-        "preprocess": {"min_thickness_px": 4, "ignore": [list(TITLE_BLOCK_PX)]},
+        "preprocess": {"min_thickness_px": 4, "min_area_px": 200, "ignore": [list(TITLE_BLOCK_PX)]},
         "scale": {
             "pairs": [
                 {"p1_px": list(SCALE_BAR_PX[0]), "p2_px": list(SCALE_BAR_PX[1]), "length_m": SCALE_BAR_M},
