@@ -106,51 +106,77 @@ def voxel_grid_2d(mask: npt.NDArray[np.uint8], cell_px: float) -> CellSamples:
     return CellSamples(centroids, cells, n.astype(np.int64), (nrows, ncols), float(cell_px))
 
 
+# Directions of a link from a cell to a later one (row-major order): east, south-west, south, south-east.
+_FORWARD = ((1, 0), (-1, 1), (0, 1), (1, 1))
+
+
+@numba.njit(cache=True, nogil=True)
+def _link_flags(
+    mask: npt.NDArray[np.uint8],
+    row_cell: IntArray,
+    col_cell: IntArray,
+    first_cols: IntArray,
+    first_rows: IntArray,
+    flags: npt.NDArray[np.uint8],
+) -> None:
+    # flags[cy, cx] gets bit k when the cell is joined to its neighbour in direction _FORWARD[k].
+    h, w = mask.shape
+    for c in first_cols:
+        for r in range(h):
+            if mask[r, c - 1] == 0:
+                continue
+            for dr in (-1, 0, 1):
+                r2 = r + dr
+                if 0 <= r2 < h and mask[r2, c] != 0:
+                    _set_link(flags, row_cell[r], col_cell[c - 1], row_cell[r2], col_cell[c])
+    for r in first_rows:
+        for c in range(w):
+            if mask[r - 1, c] == 0:
+                continue
+            for dc in (-1, 0, 1):
+                c2 = c + dc
+                if 0 <= c2 < w and mask[r, c2] != 0:
+                    _set_link(flags, row_cell[r - 1], col_cell[c], row_cell[r], col_cell[c2])
+
+
+@numba.njit(cache=True, inline="always")
+def _set_link(flags: npt.NDArray[np.uint8], ay: int, ax: int, by: int, bx: int) -> None:
+    if by < ay or (by == ay and bx < ax):
+        ay, ax, by, bx = by, bx, ay, ax
+    dx, dy = bx - ax, by - ay
+    if dy == 0:
+        bit = 0
+    elif dx == -1:
+        bit = 1
+    elif dx == 0:
+        bit = 2
+    else:
+        bit = 3
+    flags[ay, ax] |= np.uint8(1 << bit)
+
+
 def cell_links(mask: npt.NDArray[np.uint8], samples: CellSamples) -> IntArray:
-    """Pairs of samples whose cells are joined by ink: ``(E, 2)`` sample indices, ``i < j``.
+    """Pairs of samples whose cells are joined by ink: ``(E, 2)`` sample indices, ``i < j``, sorted.
 
     Two cells are joined when an ink pixel of one is 8-connected to an ink pixel of the other. Only pixel
-    pairs that straddle a cell boundary can do that, so only the rows and columns at cell boundaries are
-    read. Cells that merely lie side by side, as on the two sides of a door opening, are not joined.
+    pairs that straddle a cell boundary can do that, so a numba kernel reads only the rows and columns on
+    either side of the boundaries. Cells that merely lie side by side, as on the two sides of a door opening,
+    are not joined.
     """
     h, w = mask.shape
-    cell_px = samples.cell_px
-    row_cell = _cell_of(h, cell_px)
-    col_cell = _cell_of(w, cell_px)
+    row_cell = _cell_of(h, samples.cell_px)
+    col_cell = _cell_of(w, samples.cell_px)
+    first_cols = (np.nonzero(np.diff(col_cell))[0] + 1).astype(np.int64)
+    first_rows = (np.nonzero(np.diff(row_cell))[0] + 1).astype(np.int64)
+    flags = np.zeros(samples.grid_shape, dtype=np.uint8)
+    _link_flags(np.ascontiguousarray(mask, dtype=np.uint8), row_cell, col_cell, first_cols, first_rows, flags)
     grid = samples.index_grid()
-    ncols = samples.grid_shape[1]
-    keys: list[IntArray] = []
-
-    def add(r1: IntArray, c1: IntArray, r2: IntArray, c2: IntArray) -> None:
-        a = row_cell[r1] * ncols + col_cell[c1]
-        b = row_cell[r2] * ncols + col_cell[c2]
-        keys.append(np.stack([a, b], axis=1))
-
-    # Pixel pairs that straddle a boundary: side by side, or one row (column) apart diagonally.
-    shifts = ((0, 0), (0, 1), (1, 0))
-    bc = np.nonzero(np.diff(col_cell))[0] + 1  # first column of each new cell column
-    if bc.size:
-        left = mask[:, bc - 1].astype(bool)
-        right = mask[:, bc].astype(bool)
-        for dl, dr in shifts:
-            n = h - max(dl, dr)
-            rr, kk = np.nonzero(left[dl : dl + n] & right[dr : dr + n])
-            add(rr + dl, bc[kk] - 1, rr + dr, bc[kk])
-    br = np.nonzero(np.diff(row_cell))[0] + 1  # first row of each new cell row
-    if br.size:
-        top = mask[br - 1, :].astype(bool)
-        bottom = mask[br, :].astype(bool)
-        for dt, db in shifts:
-            n = w - max(dt, db)
-            kk, cc = np.nonzero(top[:, dt : dt + n] & bottom[:, db : db + n])
-            add(br[kk] - 1, cc + dt, br[kk], cc + db)
-    if not keys:
-        return np.empty((0, 2), dtype=np.int64)
-    pairs = np.concatenate(keys)
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    flat = grid.ravel()
-    idx = np.sort(np.stack([flat[pairs[:, 0]], flat[pairs[:, 1]]], axis=1), axis=1)
-    return np.unique(idx, axis=0).astype(np.int64)
+    pairs = []
+    for bit, (dx, dy) in enumerate(_FORWARD):
+        cy, cx = np.nonzero(flags & (1 << bit))
+        pairs.append(np.stack([grid[cy, cx], grid[cy + dy, cx + dx]], axis=1))
+    links = np.sort(np.concatenate(pairs), axis=1)
+    return links[np.lexsort((links[:, 1], links[:, 0]))].astype(np.int64)
 
 
 def upsample_links(points: FloatArray, links: IntArray, gap: float, tolerance: float = 0.05) -> FloatArray:

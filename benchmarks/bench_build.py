@@ -1,0 +1,177 @@
+"""Benchmark: building a map from an A0 sheet scanned at 300 dpi (14,000 x 10,000 px).
+
+Prints each figure beside a reference measured in the same run:
+- the whole build (``build_map``, drawing to PCD file) in a fresh process, wall time and peak memory, beside
+  decoding the same PNG alone (``cv2.imread``);
+- the 2D voxel grid filter (``voxel_grid_2d`` on the wall mask) beside Open3D's ``voxel_down_sample`` (C++)
+  on the same wall pixels as 3D points.
+
+Run: ``.venv/bin/python benchmarks/bench_build.py [--repeats 5]`` (needs the ``bench`` extra for Open3D).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+WIDTH, HEIGHT = 14_000, 10_000
+DPI, SCALE = 300, 100
+MPP = 0.0254 / DPI * SCALE  # 0.00847 m/px: the sheet shows 118 x 85 m
+GAP = 0.2
+
+
+def make_drawing(path: Path) -> dict[str, float]:
+    """A factory-like plan: thick outer walls, a grid of rooms with doors, pillars, text and dimension lines."""
+    img = np.full((HEIGHT, WIDTH), 255, dtype=np.uint8)
+    px = lambda m: round(m / MPP)  # noqa: E731
+    m0, outer, inner = px(2.0), px(0.3), px(0.15)
+    x_end, y_end = WIDTH - m0, HEIGHT - m0
+    img[m0 : m0 + outer, m0:x_end] = 0
+    img[y_end - outer : y_end, m0:x_end] = 0
+    img[m0:y_end, m0 : m0 + outer] = 0
+    img[m0:y_end, x_end - outer : x_end] = 0
+    room_w, room_h, door = px(8.0), px(6.0), px(1.0)
+    for x in range(m0 + room_w, x_end - outer, room_w):  # vertical walls with a door per room
+        for y in range(m0, y_end, room_h):
+            img[y : min(y + room_h - door, y_end), x : x + inner] = 0
+    for y in range(m0 + room_h, y_end - outer, room_h):  # horizontal walls with a door per room
+        for x in range(m0, x_end, room_w):
+            img[y : y + inner, x + door : min(x + room_w, x_end)] = 0
+    for x in range(m0 + room_w // 2, x_end, room_w):  # pillars, text and dimension lines
+        for y in range(m0 + room_h // 2, y_end, room_h):
+            img[y - px(0.25) : y + px(0.25), x - px(0.25) : x + px(0.25)] = 0
+            cv2.putText(img, "ROOM 12.5 m2", (x - 300, y - 200), cv2.FONT_HERSHEY_SIMPLEX, 3, 0, 4)
+            cv2.line(img, (x - 400, y + 250), (x + 400, y + 250), 0, 2)
+    cv2.imwrite(str(path), img)
+    return {"wall_fraction": float((img == 0).mean())}
+
+
+CHILD = r"""
+import json, resource, sys, time
+t0 = time.perf_counter()
+from plan2pcd import build_map
+from plan2pcd.sampling import voxel_grid_2d  # numba kernels load here, outside the timed build
+import numpy as np
+voxel_grid_2d(np.ones((4, 4), np.uint8), 2.0)
+t1 = time.perf_counter()
+res = build_map(sys.argv[1], sys.argv[2], force=True, metres_per_pixel=float(sys.argv[3]), gap_m=float(sys.argv[4]),
+                min_thickness_px=8)
+t2 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "points": len(res.points),
+                  "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
+                  "timings": res.report["timings_s"]}))
+"""
+
+
+def median(xs: list[float]) -> float:
+    return float(statistics.median(xs))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        drawing = Path(tmp) / "a0_300dpi.png"
+        facts = make_drawing(drawing)
+        print(f"drawing: {WIDTH} x {HEIGHT} px at {MPP:.5f} m/px, {facts['wall_fraction']:.1%} ink, gap {GAP} m")
+
+        decode = []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            cv2.imread(str(drawing), cv2.IMREAD_GRAYSCALE)
+            decode.append(time.perf_counter() - t)
+
+        runs = []
+        for _ in range(args.repeats):
+            out = subprocess.run(
+                [sys.executable, "-c", CHILD, str(drawing), str(Path(tmp) / "map.pcd"), str(MPP), str(GAP)],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            runs.append(json.loads(out.stdout))
+        build = median([r["build_s"] for r in runs])
+        peak = max(r["peak_rss_gb"] for r in runs)
+        steps = {k: median([r["timings"][k] for r in runs]) for k in runs[0]["timings"]}
+        print(
+            f"build_map, drawing to PCD: median {build:.2f} s over {args.repeats} runs (target <= 2.0 s); "
+            f"decoding the PNG alone: {median(decode):.2f} s; ratio {build / median(decode):.2f}x"
+        )
+        print("  steps (median s): " + ", ".join(f"{k} {v:.2f}" for k, v in steps.items()))
+        cli = []
+        exe = Path(sys.executable).with_name("plan2pcd")
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            subprocess.run(
+                [
+                    str(exe),
+                    "build",
+                    str(drawing),
+                    "-o",
+                    str(Path(tmp) / "cli.pcd"),
+                    "--force",
+                    "-q",
+                    "--metres-per-pixel",
+                    str(MPP),
+                    "--gap",
+                    str(GAP),
+                    "--min-thickness",
+                    "8",
+                ],
+                check=True,
+            )
+            cli.append(time.perf_counter() - t)
+        print(
+            f"the whole command, process start to exit (imports, numba kernels loaded from cache): "
+            f"median {median(cli):.2f} s"
+        )
+        print(f"peak memory of the build process: {peak:.2f} GB (target <= 2.5 GB); points {runs[0]['points']:,}")
+
+        from plan2pcd.build import wall_mask
+        from plan2pcd.recipe import BuildRecipe
+        from plan2pcd.sampling import voxel_grid_2d
+
+        image = cv2.imread(str(drawing), cv2.IMREAD_GRAYSCALE)
+        mask = wall_mask(image, BuildRecipe.create(drawing, metres_per_pixel=MPP, min_thickness_px=8))
+        cell = GAP / MPP
+        voxel_grid_2d(mask, cell)  # compiled and loaded before timing
+        ours, theirs = [], []
+        rows, cols = np.nonzero(mask)
+        pts = np.stack([cols + 0.5, rows + 0.5, np.zeros(len(rows))], axis=1)
+        try:
+            import open3d as o3d
+        except ImportError:
+            o3d = None
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)) if o3d else None
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            s = voxel_grid_2d(mask, cell)
+            ours.append(time.perf_counter() - t)
+            if cloud is not None:
+                t = time.perf_counter()
+                down = cloud.voxel_down_sample(cell)
+                theirs.append(time.perf_counter() - t)
+        line = (
+            f"2D voxel grid filter on {len(rows):,} wall pixels: "
+            f"plan2pcd {median(ours) * 1e3:.0f} ms ({len(s.cells):,} cells)"
+        )
+        if theirs:
+            line += (
+                f"; Open3D voxel_down_sample {median(theirs) * 1e3:.0f} ms ({len(down.points):,} voxels); "
+                f"ratio plan2pcd/Open3D {median(ours) / median(theirs):.2f} (target <= 1.0)"
+            )
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
