@@ -15,6 +15,7 @@ from PIL import Image, UnidentifiedImageError
 from plan2pcd.errors import InputError
 
 SUPPORTED_FORMATS = {"PNG": "PNG", "JPEG": "JPEG", "MPO": "JPEG", "TIFF": "TIFF", "BMP": "BMP", "PPM": "PGM/PPM"}
+EXIF_ORIENTATION = 0x0112
 # Bytes of working memory a build needs per pixel of the drawing: the decoded image (up to 3 bytes), the mask
 # and one temporary of the same size, with headroom for the decoder.
 BYTES_PER_PIXEL_GREY = 4
@@ -23,7 +24,8 @@ BYTES_PER_PIXEL_COLOUR = 12
 
 @dataclass(frozen=True)
 class DrawingInfo:
-    """What the file's header says: format, size in pixels (width, height), mode."""
+    """What the file's header says: format, size in pixels (width, height, as shown: EXIF orientation
+    applied), mode."""
 
     path: Path
     format: str
@@ -42,12 +44,15 @@ def probe(path: Path) -> DrawingInfo:
     try:
         with Image.open(path) as im:
             fmt, (w, h), mode = im.format or "?", im.size, im.mode
+            orientation = im.getexif().get(EXIF_ORIENTATION, 1) if fmt in ("JPEG", "MPO", "TIFF") else 1
     except UnidentifiedImageError:
         raise InputError(f"{path}: not an image of a supported format (expected PNG, JPEG, TIFF, BMP or PGM)") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read the image: {exc}") from None
     if fmt not in SUPPORTED_FORMATS:
         raise InputError(f"{path}: {fmt} images are not supported (expected PNG, JPEG, TIFF, BMP or PGM)")
+    if orientation in (5, 6, 7, 8):  # the image is shown turned by a quarter: width and height swap
+        w, h = h, w
     return DrawingInfo(path, SUPPORTED_FORMATS[fmt], int(w), int(h), mode)
 
 
@@ -79,7 +84,7 @@ def read_drawing(path: Path, colour: bool = False) -> npt.NDArray[np.uint8]:
         img = cv2.imread(str(path), flags)
     if img is None or img.size == 0:
         raise InputError(f"{path}: the {info.format} file is corrupt or truncated: its pixels could not be decoded")
-    if info.width * info.height != img.shape[0] * img.shape[1]:
+    if (info.width, info.height) != (img.shape[1], img.shape[0]):
         raise InputError(
             f"{path}: decoded {img.shape[1]} x {img.shape[0]} px, the header says {info.width} x {info.height}"
         )
