@@ -13,7 +13,7 @@ from typer.exceptions import TyperException  # typer's usage errors derive from 
 
 from plan2pcd import __version__
 from plan2pcd.errors import ParameterError, Plan2PcdError
-from plan2pcd.modes import Binarization, PcdEncoding, WallMode
+from plan2pcd.modes import Binarization, NeighborSearch, PcdEncoding, WallMode
 from plan2pcd.recipe import Extrusion, Preprocess, Sampling
 
 log = logging.getLogger("plan2pcd")
@@ -372,6 +372,64 @@ def inspect(
             f"nearest neighbour min {s.min:.3f}  median {s.median:.3f}  mean {s.mean:.3f}  p95 {s.p95:.3f}  "
             f"max {s.max:.3f} m ({s.sampled:,} points)",
         )
+    Console().print(table)
+
+
+@app.command()
+def match(
+    map_pcd: Annotated[Path, typer.Argument(metavar="MAP", help="The map, a PCD file.")],
+    scan_pcd: Annotated[Path, typer.Argument(metavar="SCAN", help="The scan, a PCD file in the sensor frame.")],
+    init: Annotated[
+        str, typer.Option(help="Initial pose of the sensor in the map: x,y,z,roll,pitch,yaw (or x,y,yaw).")
+    ] = "0,0,0,0,0,0",
+    deg: Annotated[bool, typer.Option("--deg", help="Angles of --init in degrees (default: radians).")] = False,
+    resolution: Annotated[float, typer.Option(help="Map voxel side, metres.")] = 1.0,
+    leaf: Annotated[float, typer.Option(help="Scan voxel grid filter, metres (0: off).")] = 2.0,
+    step_size: Annotated[float, typer.Option(help="Largest Newton step (More-Thuente line search).")] = 0.1,
+    trans_epsilon: Annotated[float, typer.Option(help="Stop when the parameter step is shorter than this.")] = 0.01,
+    max_iterations: Annotated[int, typer.Option(help="Most Newton iterations.")] = 30,
+    outlier_ratio: Annotated[float, typer.Option(help="NDT outlier ratio.")] = 0.55,
+    search: Annotated[NeighborSearch, typer.Option(help="Neighbour voxels of a point.")] = NeighborSearch.KDTREE,
+    min_range: Annotated[float | None, typer.Option(help="Drop scan points nearer than this, metres.")] = None,
+    max_range: Annotated[float | None, typer.Option(help="Drop scan points farther than this, metres.")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Align a scan to a map by NDT (PCL's algorithm) and print the pose, TP, NVTL and iterations."""
+    from plan2pcd.localize import NdtConfig, match_files
+    from plan2pcd.transforms import parse_pose
+
+    config = NdtConfig.create(
+        resolution_m=resolution, leaf_m=leaf, step_size=step_size, trans_epsilon=trans_epsilon,
+        max_iterations=max_iterations, outlier_ratio=outlier_ratio, search=search, min_range_m=min_range,
+        max_range_m=max_range,
+    )  # fmt: skip
+    result = match_files(map_pcd, scan_pcd, parse_pose(init, degrees=deg), config)
+    data = result.to_dict()
+    if json_out:
+        typer.echo(json.dumps(data))
+        return
+    import math
+
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="plan2pcd match", show_header=False, title_justify="left")
+    table.add_column(style="bold")
+    table.add_column()
+    table.add_row("position", f"x {data['x']:.4f}  y {data['y']:.4f}  z {data['z']:.4f} m")
+    table.add_row(
+        "rotation",
+        f"roll {math.degrees(data['roll']):.4f}  pitch {math.degrees(data['pitch']):.4f}  "
+        f"yaw {math.degrees(data['yaw']):.4f} deg",
+    )
+    table.add_row("TP", f"{data['transformation_probability']:.4f}")
+    table.add_row("NVTL", f"{data['nvtl']:.4f}")
+    stop = (
+        "converged" if data["converged"] else "stopped at max iterations" if data["hit_max_iterations"] else "stopped"
+    )
+    table.add_row("iterations", f"{data['iterations']} ({stop})")
+    table.add_row("scan points", f"{data['scan_points_used']:,} after the {leaf:g} m filter")
+    table.add_row("time", f"{data['elapsed_ms']:.1f} ms align, {data['filter_ms']:.1f} ms filter")
     Console().print(table)
 
 

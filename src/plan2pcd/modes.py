@@ -26,3 +26,11 @@ class PcdEncoding(str, Enum):
     ASCII = "ascii"
     BINARY = "binary"
     BINARY_COMPRESSED = "binary_compressed"
+
+
+class NeighborSearch(str, Enum):
+    """Which map voxels an NDT scan point is scored against."""
+
+    KDTREE = "kdtree"  # voxels whose centroid lies within `resolution` of the point (PCL's radius search)
+    DIRECT7 = "direct7"  # the point's voxel and its 6 face neighbours (ndt_omp DIRECT7)
+    DIRECT1 = "direct1"  # the point's voxel only (ndt_omp DIRECT1)

@@ -1,0 +1,529 @@
+"""NDT scan matching, as PCL's ``NormalDistributionsTransform`` computes it (Magnusson 2009).
+
+Pure numpy/numba core: voxel Gaussians of a map (PCL's ``VoxelGridCovariance``), the scan's voxel grid filter
+(PCL's ``VoxelGrid``), the score with its gradient and Hessian, Newton steps with the More-Thuente line search,
+and the two figures Autoware reads: the transformation probability (PCL) and the nearest voxel transformation
+likelihood (Autoware Universe).
+
+Written here rather than taken from a library because no Python package computes PCL's NDT: Open3D and the
+others offer Gauss-Newton variants without PCL's score, line search, TP or NVTL. The formulas, constants and
+control flow follow PCL's ``ndt.hpp`` and ``voxel_grid_covariance.hpp``; the stopping rule follows ndt_omp and
+Autoware (the parameter step shorter than ``trans_epsilon``); the direct neighbour searches follow ndt_omp.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.modes import NeighborSearch
+
+if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+
+FloatArray = npt.NDArray[np.float64]
+DENSE_LIMIT = 1 << 24  # grid cells for which a dense lookup table (4 bytes a cell) replaces binary search
+CHUNK = 128  # points per work item: fixed, so sums do not depend on the number of threads
+
+
+_SEARCH_CODE = {NeighborSearch.KDTREE: 0, NeighborSearch.DIRECT7: 1, NeighborSearch.DIRECT1: 2}
+
+
+@dataclass(frozen=True)
+class VoxelGaussians:
+    """The map's normal distributions: one per voxel of side ``resolution`` with at least ``min_points``.
+
+    Voxels are sorted by ``keys``, the voxel index ``(ix - x0) + (iy - y0) * nx + (iz - z0) * nx * ny`` over
+    the grid ``origin`` (x0, y0, z0) and ``dims`` (nx, ny, nz), as PCL numbers its leaves.
+    """
+
+    resolution: float
+    means: FloatArray  # (V, 3)
+    inv_covs: FloatArray  # (V, 3, 3)
+    covs: FloatArray  # (V, 3, 3), after the small eigenvalues were raised
+    centroids: FloatArray  # (V, 3) float32 centroids, as PCL's radius search sees them
+    counts: npt.NDArray[np.int64]
+    keys: npt.NDArray[np.int64]
+    table: npt.NDArray[np.int32]  # dense voxel lookup by key (-1: none) for grids up to DENSE_LIMIT; else empty
+    origin: npt.NDArray[np.int64]
+    dims: npt.NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+
+def check_points(points: npt.ArrayLike, what: str) -> FloatArray:
+    """``(N, 3)`` finite float64 points, or an error naming ``what`` and the problem."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] < 3:
+        raise InputError(f"{what} must be (N, 3) points, got shape {p.shape}")
+    p = p[:, :3]
+    if len(p) == 0:
+        raise InputError(f"{what} is empty: no points")
+    bad = ~np.isfinite(p).all(axis=1)
+    if bad.any():
+        raise InputError(f"{what} has {int(bad.sum())} points with NaN or infinite coordinates")
+    return p
+
+
+def _voxel_index(
+    points: FloatArray, size: float
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    # PCL: ijk = floor(p * (1 / leaf)) in float; min_b from the minimum point; idx = ijk - min_b dotted with
+    # (1, nx, nx * ny).
+    inv = np.float32(1.0 / size)
+    ijk = np.floor(points.astype(np.float32) * inv).astype(np.int64)
+    lo = ijk.min(axis=0)
+    dims = ijk.max(axis=0) - lo + 1
+    if float(dims[0]) * float(dims[1]) * float(dims[2]) > 2**62:
+        raise ParameterError(f"a voxel size of {size:g} m is too small for points spanning {dims} voxels")
+    rel = ijk - lo
+    key = rel[:, 0] + rel[:, 1] * dims[0] + rel[:, 2] * dims[0] * dims[1]
+    return key, lo, dims
+
+
+def voxel_filter(points: FloatArray, leaf: float) -> FloatArray:
+    """PCL's ``VoxelGrid``: the centroid of the points of each voxel of side ``leaf``, in voxel order."""
+    if not leaf > 0:
+        raise ParameterError(f"leaf size must be positive, got {leaf}")
+    key, _, _ = _voxel_index(points, leaf)
+    uniq, inverse = np.unique(key, return_inverse=True)
+    n = np.bincount(inverse, minlength=len(uniq)).astype(np.float64)
+    out = np.empty((len(uniq), 3))
+    for k in range(3):
+        out[:, k] = np.bincount(inverse, weights=points[:, k].astype(np.float32), minlength=len(uniq)) / n
+    return out
+
+
+@numba.njit(cache=True)
+def _voxel_sums(
+    pts: FloatArray,
+    inv: np.float32,
+    lo: npt.NDArray[np.int64],
+    dims: npt.NDArray[np.int64],
+    slot: npt.NDArray[np.int32],
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], FloatArray, FloatArray, npt.NDArray[np.float32]]:
+    # Per voxel, in point order as PCL's applyFilter: the count, the sum and the sum of outer products in
+    # double, and the float centroid sum. `slot` is a dense table over the grid, -1 where there is no voxel yet.
+    n = pts.shape[0]
+    which = np.empty(n, dtype=np.int32)
+    keys = np.empty(n, dtype=np.int64)
+    used = 0
+    nx, nxy = dims[0], dims[0] * dims[1]
+    for i in range(n):
+        rx = math.floor(np.float32(pts[i, 0]) * inv) - lo[0]
+        ry = math.floor(np.float32(pts[i, 1]) * inv) - lo[1]
+        rz = math.floor(np.float32(pts[i, 2]) * inv) - lo[2]
+        key = rx + ry * nx + rz * nxy
+        k = slot[key]
+        if k < 0:
+            k = used
+            slot[key] = used
+            keys[used] = key
+            used += 1
+        which[i] = k
+    count = np.zeros(used, dtype=np.int64)
+    sums = np.zeros((used, 3))
+    outer = np.zeros((used, 6))
+    c32 = np.zeros((used, 3), dtype=np.float32)
+    for i in range(n):
+        k = which[i]
+        x32, y32, z32 = np.float32(pts[i, 0]), np.float32(pts[i, 1]), np.float32(pts[i, 2])
+        x, y, z = np.float64(x32), np.float64(y32), np.float64(z32)
+        count[k] += 1
+        sums[k, 0] += x
+        sums[k, 1] += y
+        sums[k, 2] += z
+        outer[k, 0] += x * x
+        outer[k, 1] += x * y
+        outer[k, 2] += x * z
+        outer[k, 3] += y * y
+        outer[k, 4] += y * z
+        outer[k, 5] += z * z
+        c32[k, 0] += x32
+        c32[k, 1] += y32
+        c32[k, 2] += z32
+    return keys[:used].copy(), count, sums, outer, c32
+
+
+def voxel_gaussians(
+    points: npt.ArrayLike, resolution: float, min_points: int = 6, min_eigen_ratio: float = 0.01
+) -> VoxelGaussians:
+    """PCL's ``VoxelGridCovariance`` over the map: mean and covariance of each voxel with at least
+    ``min_points`` points; eigenvalues below ``min_eigen_ratio`` times the largest are raised to it."""
+    if not resolution > 0 or not math.isfinite(resolution):
+        raise ParameterError(f"NDT resolution must be a positive number of metres, got {resolution}")
+    pts = check_points(points, "the map")
+    inv = np.float32(1.0 / np.float32(resolution))
+    ijk_lo = np.floor(pts.min(axis=0).astype(np.float32) * inv).astype(np.int64)
+    ijk_hi = np.floor(pts.max(axis=0).astype(np.float32) * inv).astype(np.int64)
+    dims = ijk_hi - ijk_lo + 1
+    cells = float(dims[0]) * float(dims[1]) * float(dims[2])
+    if cells <= DENSE_LIMIT:
+        slot = np.full(int(cells), -1, dtype=np.int32)
+        keys, count, sums, outer6, c32 = _voxel_sums(pts, inv, ijk_lo, dims, slot)
+        order = np.argsort(keys)
+        keys, count, sums, outer6, c32 = keys[order], count[order], sums[order], outer6[order], c32[order]
+    else:  # a sparse map over a large extent: sort the points by voxel instead of a dense table
+        keys, count, sums, outer6, c32 = _sorted_sums(pts, inv, ijk_lo, dims)
+    keep = count >= min_points
+    if not keep.any():
+        raise InputError(
+            f"no voxel of the map holds {min_points} points at resolution {resolution:g} m "
+            f"(the map has {len(pts)} points): use a coarser resolution or a denser map"
+        )
+    keys, n, sums, outer6, c32 = keys[keep], count[keep].astype(np.float64), sums[keep], outer6[keep], c32[keep]
+    outer = outer6[:, [0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(-1, 3, 3)
+    means = sums / n[:, None]
+    centroids = (c32 / n[:, None].astype(np.float32)).astype(np.float64)
+    cov = (outer - sums[:, :, None] * means[:, None, :]) / (n - 1.0)[:, None, None]
+    evals, evecs = np.linalg.eigh(cov)
+    # PCL drops a voxel whose eigenvalues are negative beyond Eigen's dummy precision (1e-12) or all zero.
+    valid = (evals[:, 0] >= -1e-12) & (evals[:, 1] >= -1e-12) & (evals[:, 2] > 0)
+    floor = min_eigen_ratio * evals[:, 2:3]
+    raised = evals[:, :1] < floor
+    evals = np.where(raised & (evals < floor), floor, evals)
+    cov = np.where(raised[:, :, None], evecs @ (evals[:, :, None] * np.swapaxes(evecs, 1, 2)), cov)
+    with np.errstate(all="ignore"):
+        icov = np.linalg.inv(np.where(valid[:, None, None], cov, np.eye(3)))
+    valid &= np.isfinite(icov).all(axis=(1, 2))
+    if not valid.any():
+        raise InputError(f"every voxel of the map is degenerate at resolution {resolution:g} m (all points equal)")
+    keys = np.ascontiguousarray(keys[valid])
+    table = np.full(int(cells) if cells <= DENSE_LIMIT else 0, -1, dtype=np.int32)
+    if table.size:
+        table[keys] = np.arange(len(keys), dtype=np.int32)
+    return VoxelGaussians(
+        float(resolution),
+        np.ascontiguousarray(means[valid]),
+        np.ascontiguousarray(icov[valid]),
+        np.ascontiguousarray(cov[valid]),
+        np.ascontiguousarray(centroids[valid]),
+        n[valid].astype(np.int64),
+        keys,
+        table,
+        ijk_lo,
+        dims,
+    )
+
+
+def _sorted_sums(
+    pts: FloatArray, inv: np.float32, lo: npt.NDArray[np.int64], dims: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], FloatArray, FloatArray, npt.NDArray[np.float32]]:
+    p32 = pts.astype(np.float32)
+    rel = np.floor(p32 * inv).astype(np.int64) - lo
+    key = rel[:, 0] + rel[:, 1] * dims[0] + rel[:, 2] * dims[0] * dims[1]
+    uniq, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
+    p = p32.astype(np.float64)
+    sums = np.stack([np.bincount(inverse, weights=p[:, k], minlength=len(uniq)) for k in range(3)], axis=1)
+    pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+    outer = np.stack([np.bincount(inverse, weights=p[:, a] * p[:, b], minlength=len(uniq)) for a, b in pairs], axis=1)
+    c32 = np.zeros((len(uniq), 3), dtype=np.float32)
+    np.add.at(c32, inverse, p32)  # float sums in point order, as PCL's
+    return uniq.astype(np.int64), count.astype(np.int64), sums.astype(np.float64), outer.astype(np.float64), c32
+
+
+def gauss_constants(resolution: float, outlier_ratio: float) -> tuple[float, float]:
+    """PCL's d1 and d2 (Magnusson 2009, eq. 6.8) for a voxel side and the outlier ratio."""
+    if not 0 < outlier_ratio < 1:
+        raise ParameterError(f"outlier ratio must be between 0 and 1, got {outlier_ratio}")
+    res = float(np.float32(resolution))
+    c1 = 10.0 * (1.0 - outlier_ratio)
+    c2 = outlier_ratio / res**3
+    d3 = -math.log(c2)
+    d1 = -math.log(c1 + c2) - d3
+    d2 = -2.0 * math.log((-math.log(c1 * math.exp(-0.5) + c2) - d3) / d1)
+    return d1, d2
+
+
+# ---------------------------------------------------------------------------------------------- numba kernels
+
+
+@numba.njit(cache=True, inline="always")
+def _find(
+    keys: npt.NDArray[np.int64],
+    table: npt.NDArray[np.int32],
+    origin: npt.NDArray[np.int64],
+    dims: npt.NDArray[np.int64],
+    ix: int,
+    iy: int,
+    iz: int,
+) -> int:
+    rx, ry, rz = ix - origin[0], iy - origin[1], iz - origin[2]
+    if rx < 0 or ry < 0 or rz < 0 or rx >= dims[0] or ry >= dims[1] or rz >= dims[2]:
+        return -1
+    key = rx + ry * dims[0] + rz * dims[0] * dims[1]
+    if table.size > 0:  # dense: voxel by key, -1 where empty
+        return int(table[key])
+    i = np.searchsorted(keys, key)
+    if i < keys.size and keys[i] == key:
+        return int(i)
+    return -1
+
+
+@numba.njit(cache=True, inline="always")
+def _neighbours(
+    q: npt.NDArray[np.float64],
+    out: npt.NDArray[np.int64],
+    mode: int,
+    inv_res: np.float32,
+    res2: float,
+    keys: npt.NDArray[np.int64],
+    table: npt.NDArray[np.int32],
+    origin: npt.NDArray[np.int64],
+    dims: npt.NDArray[np.int64],
+    centroids: FloatArray,
+) -> int:
+    ix = math.floor(np.float32(q[0]) * inv_res)
+    iy = math.floor(np.float32(q[1]) * inv_res)
+    iz = math.floor(np.float32(q[2]) * inv_res)
+    n = 0
+    if mode == 0:  # centroids within the radius: they can only lie in the 3 x 3 x 3 voxels around the point
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                for dx in range(-1, 2):
+                    v = _find(keys, table, origin, dims, ix + dx, iy + dy, iz + dz)
+                    if v >= 0:
+                        ex = centroids[v, 0] - q[0]
+                        ey = centroids[v, 1] - q[1]
+                        ez = centroids[v, 2] - q[2]
+                        if ex * ex + ey * ey + ez * ez < res2:
+                            out[n] = v
+                            n += 1
+    else:
+        v = _find(keys, table, origin, dims, ix, iy, iz)
+        if v >= 0:
+            out[n] = v
+            n += 1
+        if mode == 1:
+            for k in range(6):
+                d = 1 if k % 2 == 0 else -1
+                a = k // 2
+                v = _find(
+                    keys,
+                    table,
+                    origin,
+                    dims,
+                    ix + (d if a == 0 else 0),
+                    iy + (d if a == 1 else 0),
+                    iz + (d if a == 2 else 0),
+                )
+                if v >= 0:
+                    out[n] = v
+                    n += 1
+    return n
+
+
+@numba.njit(cache=True)
+def _angle_terms(p: FloatArray, want_hessian: bool) -> tuple[FloatArray, FloatArray]:
+    # PCL's computeAngleDerivatives: rows a..h of eq. 6.19 and a2..f3 of eq. 6.21, with cos = 1, sin = 0 for
+    # angles below 1e-4 rad, as PCL does.
+    def cs(a: float) -> tuple[float, float]:
+        if abs(a) < 10e-5:
+            return 1.0, 0.0
+        return math.cos(a), math.sin(a)
+
+    cx, sx = cs(p[3])
+    cy, sy = cs(p[4])
+    cz, sz = cs(p[5])
+    j = np.empty((8, 3))
+    j[0] = (-sx * sz + cx * sy * cz, -sx * cz - cx * sy * sz, -cx * cy)
+    j[1] = (cx * sz + sx * sy * cz, cx * cz - sx * sy * sz, -sx * cy)
+    j[2] = (-sy * cz, sy * sz, cy)
+    j[3] = (sx * cy * cz, -sx * cy * sz, sx * sy)
+    j[4] = (-cx * cy * cz, cx * cy * sz, -cx * sy)
+    j[5] = (-cy * sz, -cy * cz, 0.0)
+    j[6] = (cx * cz - sx * sy * sz, -cx * sz - sx * sy * cz, 0.0)
+    j[7] = (sx * cz + cx * sy * sz, cx * sy * cz - sx * sz, 0.0)
+    h = np.zeros((15, 3))
+    if want_hessian:
+        h[0] = (-cx * sz - sx * sy * cz, -cx * cz + sx * sy * sz, sx * cy)
+        h[1] = (-sx * sz + cx * sy * cz, -cx * sy * sz - sx * cz, -cx * cy)
+        h[2] = (cx * cy * cz, -cx * cy * sz, cx * sy)
+        h[3] = (sx * cy * cz, -sx * cy * sz, sx * sy)
+        h[4] = (-sx * cz - cx * sy * sz, sx * sz - cx * sy * cz, 0.0)
+        h[5] = (cx * cz - sx * sy * sz, -sx * sy * cz - cx * sz, 0.0)
+        h[6] = (-cy * cz, cy * sz, -sy)
+        h[7] = (-sx * sy * cz, sx * sy * sz, sx * cy)
+        h[8] = (cx * sy * cz, -cx * sy * sz, -cx * cy)
+        h[9] = (sy * sz, sy * cz, 0.0)
+        h[10] = (-sx * cy * sz, -sx * cy * cz, 0.0)
+        h[11] = (cx * cy * sz, cx * cy * cz, 0.0)
+        h[12] = (-cy * cz, cy * sz, 0.0)
+        h[13] = (-cx * sz - sx * sy * cz, -cx * cz + sx * sy * sz, 0.0)
+        h[14] = (-sx * sz + cx * sy * cz, -cx * sy * sz - sx * cz, 0.0)
+    return j, h
+
+
+@numba.njit(parallel=True, cache=True)
+def _derivatives_kernel(
+    src: FloatArray,
+    tf: FloatArray,
+    p: FloatArray,
+    d1: float,
+    d2: float,
+    mode: int,
+    want_hessian: bool,
+    resolution: float,
+    keys: npt.NDArray[np.int64],
+    table: npt.NDArray[np.int32],
+    origin: npt.NDArray[np.int64],
+    dims: npt.NDArray[np.int64],
+    centroids: FloatArray,
+    means: FloatArray,
+    inv_covs: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    # Per-chunk sums, added up by the caller in a fixed order: the same result for any number of threads.
+    jang, hang = _angle_terms(p, want_hessian)
+    n = src.shape[0]
+    nchunks = (n + CHUNK - 1) // CHUNK
+    score_c = np.zeros(nchunks)
+    grad_c = np.zeros((nchunks, 6))
+    hess_c = np.zeros((nchunks, 6, 6))
+    inv_res = np.float32(1.0) / np.float32(resolution)
+    res2 = resolution * resolution
+    for c in numba.prange(nchunks):
+        nb = np.empty(27, dtype=np.int64)
+        q = np.empty(3)
+        xt = np.empty(3)
+        jac = np.zeros((3, 6))
+        jac[0, 0] = 1.0
+        jac[1, 1] = 1.0
+        jac[2, 2] = 1.0
+        hb = np.zeros((6, 6, 3))  # second derivative blocks (i, j) of the point, nonzero for i, j >= 3
+        cj = np.empty((3, 6))
+        xcj = np.empty(6)
+        cx_ = np.empty(3)
+        pj = np.empty(8)
+        ph = np.empty(15)
+        score = 0.0
+        g = np.zeros(6)
+        hs = np.zeros((6, 6))
+        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+            x0, x1, x2 = src[i, 0], src[i, 1], src[i, 2]
+            for r in range(3):
+                q[r] = tf[r, 0] * x0 + tf[r, 1] * x1 + tf[r, 2] * x2 + tf[r, 3]
+            k = _neighbours(q, nb, mode, inv_res, res2, keys, table, origin, dims, centroids)
+            if k == 0:
+                continue
+            for r in range(8):
+                pj[r] = jang[r, 0] * x0 + jang[r, 1] * x1 + jang[r, 2] * x2
+            jac[1, 3] = pj[0]
+            jac[2, 3] = pj[1]
+            jac[0, 4] = pj[2]
+            jac[1, 4] = pj[3]
+            jac[2, 4] = pj[4]
+            jac[0, 5] = pj[5]
+            jac[1, 5] = pj[6]
+            jac[2, 5] = pj[7]
+            if want_hessian:
+                for r in range(15):
+                    ph[r] = hang[r, 0] * x0 + hang[r, 1] * x1 + hang[r, 2] * x2
+                # a = (0, ph0, ph1), b = (0, ph2, ph3), c = (0, ph4, ph5), d = ph6..8, e = ph9..11, f = ph12..14
+                hb[3, 3, 0], hb[3, 3, 1], hb[3, 3, 2] = 0.0, ph[0], ph[1]
+                hb[4, 3, 0], hb[4, 3, 1], hb[4, 3, 2] = 0.0, ph[2], ph[3]
+                hb[5, 3, 0], hb[5, 3, 1], hb[5, 3, 2] = 0.0, ph[4], ph[5]
+                hb[3, 4] = hb[4, 3]
+                hb[4, 4, 0], hb[4, 4, 1], hb[4, 4, 2] = ph[6], ph[7], ph[8]
+                hb[5, 4, 0], hb[5, 4, 1], hb[5, 4, 2] = ph[9], ph[10], ph[11]
+                hb[3, 5] = hb[5, 3]
+                hb[4, 5] = hb[5, 4]
+                hb[5, 5, 0], hb[5, 5, 1], hb[5, 5, 2] = ph[12], ph[13], ph[14]
+            for m in range(k):
+                v = nb[m]
+                ic = inv_covs[v]
+                for r in range(3):
+                    xt[r] = q[r] - means[v, r]
+                for r in range(3):
+                    cx_[r] = ic[r, 0] * xt[0] + ic[r, 1] * xt[1] + ic[r, 2] * xt[2]
+                quad = xt[0] * cx_[0] + xt[1] * cx_[1] + xt[2] * cx_[2]
+                e = math.exp(-d2 * quad / 2.0)
+                score_inc = -d1 * e
+                e2 = d2 * e
+                if e2 > 1.0 or e2 < 0.0 or e2 != e2:
+                    continue
+                score += score_inc
+                e2 *= d1
+                for col in range(6):
+                    for r in range(3):
+                        cj[r, col] = ic[r, 0] * jac[0, col] + ic[r, 1] * jac[1, col] + ic[r, 2] * jac[2, col]
+                    xcj[col] = xt[0] * cj[0, col] + xt[1] * cj[1, col] + xt[2] * cj[2, col]
+                    g[col] += xcj[col] * e2
+                if want_hessian:
+                    for a in range(6):
+                        for b in range(6):
+                            jcj = jac[0, b] * cj[0, a] + jac[1, b] * cj[1, a] + jac[2, b] * cj[2, a]
+                            hterm = 0.0
+                            if a >= 3 and b >= 3:
+                                hterm = cx_[0] * hb[a, b, 0] + cx_[1] * hb[a, b, 1] + cx_[2] * hb[a, b, 2]
+                            hs[a, b] += e2 * (-d2 * xcj[a] * xcj[b] + hterm + jcj)
+        score_c[c] = score
+        grad_c[c] = g
+        hess_c[c] = hs
+    return score_c, grad_c, hess_c
+
+
+@numba.njit(parallel=True, cache=True)
+def _scores_kernel(
+    src: FloatArray,
+    tf: FloatArray,
+    d1: float,
+    d2: float,
+    mode: int,
+    resolution: float,
+    keys: npt.NDArray[np.int64],
+    table: npt.NDArray[np.int32],
+    origin: npt.NDArray[np.int64],
+    dims: npt.NDArray[np.int64],
+    centroids: FloatArray,
+    means: FloatArray,
+    inv_covs: FloatArray,
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.int64]]:
+    n = src.shape[0]
+    nchunks = (n + CHUNK - 1) // CHUNK
+    total_c = np.zeros(nchunks)
+    best_c = np.zeros(nchunks)
+    found_c = np.zeros(nchunks, dtype=np.int64)
+    inv_res = np.float32(1.0) / np.float32(resolution)
+    res2 = resolution * resolution
+    for c in numba.prange(nchunks):
+        nb = np.empty(27, dtype=np.int64)
+        q = np.empty(3)
+        total = 0.0
+        best_sum = 0.0
+        found = 0
+        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+            for r in range(3):
+                q[r] = tf[r, 0] * src[i, 0] + tf[r, 1] * src[i, 1] + tf[r, 2] * src[i, 2] + tf[r, 3]
+            k = _neighbours(q, nb, mode, inv_res, res2, keys, table, origin, dims, centroids)
+            best = 0.0
+            for m in range(k):
+                v = nb[m]
+                ic = inv_covs[v]
+                x0, x1, x2 = q[0] - means[v, 0], q[1] - means[v, 1], q[2] - means[v, 2]
+                quad = (
+                    x0 * (ic[0, 0] * x0 + ic[0, 1] * x1 + ic[0, 2] * x2)
+                    + x1 * (ic[1, 0] * x0 + ic[1, 1] * x1 + ic[1, 2] * x2)
+                    + x2 * (ic[2, 0] * x0 + ic[2, 1] * x1 + ic[2, 2] * x2)
+                )
+                e = math.exp(-d2 * quad / 2.0)
+                s = -d1 * e
+                if s > best:
+                    best = s
+                e2 = d2 * e
+                if e2 > 1.0 or e2 < 0.0 or e2 != e2:  # PCL skips such terms in its score
+                    continue
+                total += s
+            if k > 0:
+                best_sum += best
+                found += 1
+        total_c[c] = total
+        best_c[c] = best_sum
+        found_c[c] = found
+    return total_c, best_c, found_c
