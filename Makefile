@@ -33,6 +33,7 @@ test: lint
 
 bench: $(VENV)/.test
 	$(BIN)/python benchmarks/bench_build.py
+	$(BIN)/python benchmarks/bench_ndt.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -198,7 +198,8 @@ class NdtMatcher:
             src, _matrix_from_p(p), p, self.d1, self.d2, self._mode, want_hessian, v.resolution, v.keys,
             v.table, v.origin, v.dims, v.centroids, v.means, v.inv_covs,
         )  # fmt: skip
-        return float(score_c.sum()), grad_c.sum(axis=0), hess_c.sum(axis=0)
+        upper = hess_c.sum(axis=0)
+        return float(score_c.sum()), grad_c.sum(axis=0), upper + np.triu(upper, 1).T
 
     def _newton(self, src: FloatArray, t_init: FloatArray) -> dict[str, Any]:
         cfg = self.config

@@ -66,8 +66,8 @@ def check_points(points: npt.ArrayLike, what: str) -> FloatArray:
     p = p[:, :3]
     if len(p) == 0:
         raise InputError(f"{what} is empty: no points")
-    bad = ~np.isfinite(p).all(axis=1)
-    if bad.any():
+    if not np.isfinite(p).all():
+        bad = ~np.isfinite(p).all(axis=1)
         raise InputError(f"{what} has {int(bad.sum())} points with NaN or infinite coordinates")
     return p
 
@@ -99,6 +99,21 @@ def voxel_filter(points: FloatArray, leaf: float) -> FloatArray:
     for k in range(3):
         out[:, k] = np.bincount(inverse, weights=points[:, k].astype(np.float32), minlength=len(uniq)) / n
     return out
+
+
+@numba.njit(cache=True)
+def _bounds(pts: FloatArray) -> tuple[FloatArray, FloatArray]:
+    # numpy's min and max over axis 0 of an (N, 3) array take ten times as long.
+    lo = pts[0].copy()
+    hi = pts[0].copy()
+    for i in range(1, pts.shape[0]):
+        for k in range(3):
+            v = pts[i, k]
+            if v < lo[k]:
+                lo[k] = v
+            elif v > hi[k]:
+                hi[k] = v
+    return lo, hi
 
 
 @numba.njit(cache=True)
@@ -161,8 +176,9 @@ def voxel_gaussians(
         raise ParameterError(f"NDT resolution must be a positive number of metres, got {resolution}")
     pts = check_points(points, "the map")
     inv = np.float32(1.0 / np.float32(resolution))
-    ijk_lo = np.floor(pts.min(axis=0).astype(np.float32) * inv).astype(np.int64)
-    ijk_hi = np.floor(pts.max(axis=0).astype(np.float32) * inv).astype(np.int64)
+    lo, hi = _bounds(pts)
+    ijk_lo = np.floor(lo.astype(np.float32) * inv).astype(np.int64)
+    ijk_hi = np.floor(hi.astype(np.float32) * inv).astype(np.int64)
     dims = ijk_hi - ijk_lo + 1
     cells = float(dims[0]) * float(dims[1]) * float(dims[2])
     if cells <= DENSE_LIMIT:
@@ -179,20 +195,8 @@ def voxel_gaussians(
             f"(the map has {len(pts)} points): use a coarser resolution or a denser map"
         )
     keys, n, sums, outer6, c32 = keys[keep], count[keep].astype(np.float64), sums[keep], outer6[keep], c32[keep]
-    outer = outer6[:, [0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(-1, 3, 3)
-    means = sums / n[:, None]
     centroids = (c32 / n[:, None].astype(np.float32)).astype(np.float64)
-    cov = (outer - sums[:, :, None] * means[:, None, :]) / (n - 1.0)[:, None, None]
-    evals, evecs = np.linalg.eigh(cov)
-    # PCL drops a voxel whose eigenvalues are negative beyond Eigen's dummy precision (1e-12) or all zero.
-    valid = (evals[:, 0] >= -1e-12) & (evals[:, 1] >= -1e-12) & (evals[:, 2] > 0)
-    floor = min_eigen_ratio * evals[:, 2:3]
-    raised = evals[:, :1] < floor
-    evals = np.where(raised & (evals < floor), floor, evals)
-    cov = np.where(raised[:, :, None], evecs @ (evals[:, :, None] * np.swapaxes(evecs, 1, 2)), cov)
-    with np.errstate(all="ignore"):
-        icov = np.linalg.inv(np.where(valid[:, None, None], cov, np.eye(3)))
-    valid &= np.isfinite(icov).all(axis=(1, 2))
+    means, cov, icov, valid = _finalize_voxels(n, sums, outer6, float(min_eigen_ratio))
     if not valid.any():
         raise InputError(f"every voxel of the map is degenerate at resolution {resolution:g} m (all points equal)")
     keys = np.ascontiguousarray(keys[valid])
@@ -211,6 +215,65 @@ def voxel_gaussians(
         ijk_lo,
         dims,
     )
+
+
+@numba.njit(cache=True)
+def _finalize_voxels(
+    n: FloatArray, sums: FloatArray, outer6: FloatArray, min_ratio: float
+) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+    # PCL's VoxelGridCovariance, per voxel: the sample covariance, its eigen decomposition, the two smaller
+    # eigenvalues raised to min_ratio times the largest (the middle one only if the smallest was), and the
+    # inverse. A voxel with eigenvalues negative beyond Eigen's dummy precision (1e-12), all zero, or no
+    # finite inverse is dropped.
+    v = n.shape[0]
+    means = np.empty((v, 3))
+    covs = np.empty((v, 3, 3))
+    icovs = np.empty((v, 3, 3))
+    valid = np.zeros(v, dtype=np.bool_)
+    c = np.empty((3, 3))
+    idx = ((0, 1, 2), (1, 3, 4), (2, 4, 5))
+    for k in range(v):
+        for a in range(3):
+            means[k, a] = sums[k, a] / n[k]
+        for a in range(3):
+            for b in range(3):
+                c[a, b] = (outer6[k, idx[a][b]] - sums[k, a] * means[k, b]) / (n[k] - 1.0)
+        evals, evecs = np.linalg.eigh(c)
+        if evals[0] < -1e-12 or evals[1] < -1e-12 or evals[2] <= 0:
+            continue
+        floor = min_ratio * evals[2]
+        if evals[0] < floor:
+            evals[0] = floor
+            if evals[1] < floor:
+                evals[1] = floor
+            for a in range(3):
+                for b in range(3):
+                    c[a, b] = (
+                        evecs[a, 0] * evals[0] * evecs[b, 0]
+                        + evecs[a, 1] * evals[1] * evecs[b, 1]
+                        + evecs[a, 2] * evals[2] * evecs[b, 2]
+                    )
+        # The inverse by cofactors (c is symmetric).
+        i00 = c[1, 1] * c[2, 2] - c[1, 2] * c[2, 1]
+        i01 = c[0, 2] * c[2, 1] - c[0, 1] * c[2, 2]
+        i02 = c[0, 1] * c[1, 2] - c[0, 2] * c[1, 1]
+        i11 = c[0, 0] * c[2, 2] - c[0, 2] * c[2, 0]
+        i12 = c[0, 2] * c[1, 0] - c[0, 0] * c[1, 2]
+        i22 = c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0]
+        det = (
+            c[0, 0] * i00
+            + c[0, 1] * (c[1, 2] * c[2, 0] - c[1, 0] * c[2, 2])
+            + c[0, 2] * (c[1, 0] * c[2, 1] - c[1, 1] * c[2, 0])
+        )
+        if not det > 0:
+            continue
+        ic = np.array([[i00, i01, i02], [i01, i11, i12], [i02, i12, i22]]) / det
+        if not np.isfinite(ic).all():
+            continue
+        covs[k] = c
+        icovs[k] = ic
+        valid[k] = True
+    return means, covs, icovs, valid
 
 
 def _sorted_sums(
@@ -450,19 +513,28 @@ def _derivatives_kernel(
                     continue
                 score += score_inc
                 e2 *= d1
-                for col in range(6):
+                # C J: its first three columns are C itself (the translation part of J is the identity).
+                for col in range(3, 6):
                     for r in range(3):
                         cj[r, col] = ic[r, 0] * jac[0, col] + ic[r, 1] * jac[1, col] + ic[r, 2] * jac[2, col]
+                for col in range(3):
+                    xcj[col] = cx_[col]
+                for col in range(3, 6):
                     xcj[col] = xt[0] * cj[0, col] + xt[1] * cj[1, col] + xt[2] * cj[2, col]
+                for col in range(6):
                     g[col] += xcj[col] * e2
                 if want_hessian:
+                    # Upper triangle only: the Hessian is symmetric; the caller mirrors it.
                     for a in range(6):
-                        for b in range(6):
-                            jcj = jac[0, b] * cj[0, a] + jac[1, b] * cj[1, a] + jac[2, b] * cj[2, a]
-                            hterm = 0.0
-                            if a >= 3 and b >= 3:
-                                hterm = cx_[0] * hb[a, b, 0] + cx_[1] * hb[a, b, 1] + cx_[2] * hb[a, b, 2]
-                            hs[a, b] += e2 * (-d2 * xcj[a] * xcj[b] + hterm + jcj)
+                        for b in range(a, 6):
+                            if b < 3:
+                                jcj = ic[a, b]
+                            elif a < 3:
+                                jcj = cj[a, b]
+                            else:
+                                jcj = jac[0, b] * cj[0, a] + jac[1, b] * cj[1, a] + jac[2, b] * cj[2, a]
+                                jcj += cx_[0] * hb[a, b, 0] + cx_[1] * hb[a, b, 1] + cx_[2] * hb[a, b, 2]
+                            hs[a, b] += e2 * (jcj - d2 * xcj[a] * xcj[b])
         score_c[c] = score
         grad_c[c] = g
         hess_c[c] = hs
