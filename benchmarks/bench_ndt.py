@@ -123,6 +123,7 @@ def compare(name: str, exe: Path | None, target: Path, source: Path, init: np.nd
             repeats: int, truth: np.ndarray | None = None) -> None:  # fmt: skip
     map_pts, scan = read_pcd(target).points, read_pcd(source).points
     builds, aligns, res = [], [], None
+    NdtMatcher(map_pts, cfg)  # warm-up: caches and allocator, not timed
     for _ in range(repeats):
         m = NdtMatcher(map_pts, cfg.model_copy(update={"trans_epsilon": EPS}))
         builds.append(m.build_ms)

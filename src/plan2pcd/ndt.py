@@ -63,7 +63,7 @@ def check_points(points: npt.ArrayLike, what: str) -> FloatArray:
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] < 3:
         raise InputError(f"{what} must be (N, 3) points, got shape {p.shape}")
-    p = p[:, :3]
+    p = np.ascontiguousarray(p[:, :3])
     if len(p) == 0:
         raise InputError(f"{what} is empty: no points")
     if not np.isfinite(p).all():
@@ -442,7 +442,12 @@ def _derivatives_kernel(
     means: FloatArray,
     inv_covs: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    # Per-chunk sums, added up by the caller in a fixed order: the same result for any number of threads.
+    # PCL's computeDerivatives. For one point with Jacobian J and second derivatives H_ab, each voxel adds
+    #   gradient  e J^T w                       (w = C x, e = d1 d2 exp(-d2/2 x^T C x))
+    #   Hessian   e (J^T (C - d2 w w^T) J + w . H_ab)
+    # so the voxels' terms are summed first (u = sum e w, M = sum e (C - d2 w w^T)) and J applied once per
+    # point: the same sums as PCL's, in another order. Returns per-chunk sums (upper triangle of the
+    # Hessian), added up by the caller in a fixed order: the same result for any number of threads.
     jang, hang = _angle_terms(p, want_hessian)
     n = src.shape[0]
     nchunks = (n + CHUNK - 1) // CHUNK
@@ -454,15 +459,12 @@ def _derivatives_kernel(
     for c in numba.prange(nchunks):
         nb = np.empty(27, dtype=np.int64)
         q = np.empty(3)
-        xt = np.empty(3)
-        jac = np.zeros((3, 6))
-        jac[0, 0] = 1.0
-        jac[1, 1] = 1.0
-        jac[2, 2] = 1.0
-        hb = np.zeros((6, 6, 3))  # second derivative blocks (i, j) of the point, nonzero for i, j >= 3
-        cj = np.empty((3, 6))
-        xcj = np.empty(6)
-        cx_ = np.empty(3)
+        w = np.empty(3)
+        u = np.empty(3)
+        mm = np.empty((3, 3))
+        jac = np.zeros((3, 6))  # columns 0..2 are the identity and stay implicit
+        hb = np.zeros((6, 6, 3))  # second derivative blocks (a, b) of the point, nonzero for a, b >= 3
+        mj = np.empty((3, 6))
         pj = np.empty(8)
         ph = np.empty(15)
         score = 0.0
@@ -475,6 +477,33 @@ def _derivatives_kernel(
             k = _neighbours(q, nb, mode, inv_res, res2, keys, table, origin, dims, centroids)
             if k == 0:
                 continue
+            u[:] = 0.0
+            mm[:] = 0.0
+            used = 0
+            for m in range(k):
+                v = nb[m]
+                ic = inv_covs[v]
+                e0 = q[0] - means[v, 0]
+                e1 = q[1] - means[v, 1]
+                e2_ = q[2] - means[v, 2]
+                for r in range(3):
+                    w[r] = ic[r, 0] * e0 + ic[r, 1] * e1 + ic[r, 2] * e2_
+                quad = e0 * w[0] + e1 * w[1] + e2_ * w[2]
+                ex = math.exp(-d2 * quad / 2.0)
+                e = d2 * ex
+                if e > 1.0 or e < 0.0 or e != e:
+                    continue
+                score += -d1 * ex
+                e *= d1
+                used += 1
+                for r in range(3):
+                    u[r] += e * w[r]
+                if want_hessian:
+                    for r in range(3):
+                        for s in range(r, 3):
+                            mm[r, s] += e * (ic[r, s] - d2 * w[r] * w[s])
+            if used == 0:
+                continue
             for r in range(8):
                 pj[r] = jang[r, 0] * x0 + jang[r, 1] * x1 + jang[r, 2] * x2
             jac[1, 3] = pj[0]
@@ -485,56 +514,42 @@ def _derivatives_kernel(
             jac[0, 5] = pj[5]
             jac[1, 5] = pj[6]
             jac[2, 5] = pj[7]
-            if want_hessian:
-                for r in range(15):
-                    ph[r] = hang[r, 0] * x0 + hang[r, 1] * x1 + hang[r, 2] * x2
-                # a = (0, ph0, ph1), b = (0, ph2, ph3), c = (0, ph4, ph5), d = ph6..8, e = ph9..11, f = ph12..14
-                hb[3, 3, 0], hb[3, 3, 1], hb[3, 3, 2] = 0.0, ph[0], ph[1]
-                hb[4, 3, 0], hb[4, 3, 1], hb[4, 3, 2] = 0.0, ph[2], ph[3]
-                hb[5, 3, 0], hb[5, 3, 1], hb[5, 3, 2] = 0.0, ph[4], ph[5]
-                hb[3, 4] = hb[4, 3]
-                hb[4, 4, 0], hb[4, 4, 1], hb[4, 4, 2] = ph[6], ph[7], ph[8]
-                hb[5, 4, 0], hb[5, 4, 1], hb[5, 4, 2] = ph[9], ph[10], ph[11]
-                hb[3, 5] = hb[5, 3]
-                hb[4, 5] = hb[5, 4]
-                hb[5, 5, 0], hb[5, 5, 1], hb[5, 5, 2] = ph[12], ph[13], ph[14]
-            for m in range(k):
-                v = nb[m]
-                ic = inv_covs[v]
+            for r in range(3):
+                g[r] += u[r]
+            for col in range(3, 6):
+                g[col] += jac[0, col] * u[0] + jac[1, col] * u[1] + jac[2, col] * u[2]
+            if not want_hessian:
+                continue
+            for r in range(15):
+                ph[r] = hang[r, 0] * x0 + hang[r, 1] * x1 + hang[r, 2] * x2
+            # a = (0, ph0, ph1), b = (0, ph2, ph3), c = (0, ph4, ph5), d = ph6..8, e = ph9..11, f = ph12..14
+            hb[3, 3, 0], hb[3, 3, 1], hb[3, 3, 2] = 0.0, ph[0], ph[1]
+            hb[3, 4, 0], hb[3, 4, 1], hb[3, 4, 2] = 0.0, ph[2], ph[3]
+            hb[3, 5, 0], hb[3, 5, 1], hb[3, 5, 2] = 0.0, ph[4], ph[5]
+            hb[4, 4, 0], hb[4, 4, 1], hb[4, 4, 2] = ph[6], ph[7], ph[8]
+            hb[4, 5, 0], hb[4, 5, 1], hb[4, 5, 2] = ph[9], ph[10], ph[11]
+            hb[5, 5, 0], hb[5, 5, 1], hb[5, 5, 2] = ph[12], ph[13], ph[14]
+            mm[1, 0] = mm[0, 1]
+            mm[2, 0] = mm[0, 2]
+            mm[2, 1] = mm[1, 2]
+            for col in range(3, 6):  # M J for the rotation columns
                 for r in range(3):
-                    xt[r] = q[r] - means[v, r]
-                for r in range(3):
-                    cx_[r] = ic[r, 0] * xt[0] + ic[r, 1] * xt[1] + ic[r, 2] * xt[2]
-                quad = xt[0] * cx_[0] + xt[1] * cx_[1] + xt[2] * cx_[2]
-                e = math.exp(-d2 * quad / 2.0)
-                score_inc = -d1 * e
-                e2 = d2 * e
-                if e2 > 1.0 or e2 < 0.0 or e2 != e2:
-                    continue
-                score += score_inc
-                e2 *= d1
-                # C J: its first three columns are C itself (the translation part of J is the identity).
-                for col in range(3, 6):
-                    for r in range(3):
-                        cj[r, col] = ic[r, 0] * jac[0, col] + ic[r, 1] * jac[1, col] + ic[r, 2] * jac[2, col]
-                for col in range(3):
-                    xcj[col] = cx_[col]
-                for col in range(3, 6):
-                    xcj[col] = xt[0] * cj[0, col] + xt[1] * cj[1, col] + xt[2] * cj[2, col]
-                for col in range(6):
-                    g[col] += xcj[col] * e2
-                if want_hessian:
-                    # Upper triangle only: the Hessian is symmetric; the caller mirrors it.
-                    for a in range(6):
-                        for b in range(a, 6):
-                            if b < 3:
-                                jcj = ic[a, b]
-                            elif a < 3:
-                                jcj = cj[a, b]
-                            else:
-                                jcj = jac[0, b] * cj[0, a] + jac[1, b] * cj[1, a] + jac[2, b] * cj[2, a]
-                                jcj += cx_[0] * hb[a, b, 0] + cx_[1] * hb[a, b, 1] + cx_[2] * hb[a, b, 2]
-                            hs[a, b] += e2 * (jcj - d2 * xcj[a] * xcj[b])
+                    mj[r, col] = mm[r, 0] * jac[0, col] + mm[r, 1] * jac[1, col] + mm[r, 2] * jac[2, col]
+            for a in range(3):
+                for b in range(a, 3):
+                    hs[a, b] += mm[a, b]
+                for b in range(3, 6):
+                    hs[a, b] += mj[a, b]
+            for a in range(3, 6):
+                for b in range(a, 6):
+                    hs[a, b] += (
+                        jac[0, a] * mj[0, b]
+                        + jac[1, a] * mj[1, b]
+                        + jac[2, a] * mj[2, b]
+                        + u[0] * hb[a, b, 0]
+                        + u[1] * hb[a, b, 1]
+                        + u[2] * hb[a, b, 2]
+                    )
         score_c[c] = score
         grad_c[c] = g
         hess_c[c] = hs

@@ -103,7 +103,7 @@ def read_pcd(path: Path) -> PcdCloud:
         raise InputError(f"{path}: expected fields x y z, got {' '.join(fields)}")
     try:
         cloud = PointCloud.from_path(path)
-        xyz = cloud.numpy(("x", "y", "z")).astype(np.float64)
+        xyz = np.ascontiguousarray(cloud.numpy(("x", "y", "z")), dtype=np.float64)
         inten = cloud.numpy(("intensity",)).astype(np.float32).ravel() if "intensity" in fields else None
     except Exception as exc:  # pypcd4 raises plain exceptions of several kinds on broken files
         raise InputError(f"{path}: cannot read the PCD data: {exc}") from None
