@@ -6,6 +6,7 @@ to metres, upsample along walls to the gap, optionally randomize, repeat in heig
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
 import os
@@ -46,7 +47,7 @@ log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 Progress = Callable[[str], None]
 
-STEPS = ("read", "walls", "sample", "extrude", "write")
+STEPS = ("read", "walls", "sample", "extrude", "merge", "write")
 
 
 @dataclass
@@ -145,8 +146,15 @@ def build_map(
         walls3d = jitter(extrude(wall_xy, levels), recipe.sampling.jitter_m, recipe.sampling.seed)
         floor3d = extrude(floor_xy, levels[:1])
         points = np.concatenate([walls3d, floor3d]).astype(np.float32).astype(np.float64)
-    saved_recipe = recipe.model_copy(update={"drawing_sha256": digest})
-    report = {
+    merge_figures: list[dict[str, Any]] = []
+    if recipe.merges:
+        with step("merge"):
+            points, merge_figures = apply_merges(points, recipe)
+    merges = [
+        m.model_copy(update={"scan_sha256": f["sha256"]}) for m, f in zip(recipe.merges, merge_figures, strict=True)
+    ]
+    saved_recipe = recipe.model_copy(update={"drawing_sha256": digest, "merges": merges})
+    report: dict[str, Any] = {
         "drawing": {"format": info.format, "width_px": info.width, "height_px": info.height, "crop_px": list(crop)},
         "scale": {
             "metres_per_pixel": scale.metres_per_pixel,
@@ -166,6 +174,7 @@ def build_map(
             "z_levels": len(levels),
             "floor_points": len(floor_xy),
             "points": len(points),
+            "merged_scans": merge_figures,
             "bounds_min": points.min(axis=0).round(4).tolist(),
             "bounds_max": points.max(axis=0).round(4).tolist(),
         },
@@ -177,6 +186,7 @@ def build_map(
             data = encode_pcd(points, recipe.output.format, _intensity(recipe, len(points)))
             write_atomic(out_path, data, force)
             report["figures"]["encoding"] = data_encoding(data)
+            report["map_sha256"] = hashlib.sha256(data).hexdigest()
             rpath = recipe_path_for(out_path)
             write_atomic(rpath, recipe_yaml(saved_recipe, report, rpath).encode("utf-8"), force)
         result.map_path, result.recipe_path = out_path, rpath
@@ -188,6 +198,28 @@ def build_map(
         result.preview_path = preview_path
     log.info("built %d points from %s", len(points), drawing)
     return result
+
+
+def apply_merges(points: FloatArray, recipe: BuildRecipe) -> tuple[FloatArray, list[dict[str, Any]]]:
+    """Merge the recipe's scans into the map points, each at its recorded pose."""
+    from plan2pcd.merge import merge_points
+    from plan2pcd.scans import read_scan
+    from plan2pcd.transforms import check_transform, transform_points
+
+    gap = recipe.sampling.gap_m
+    figures = []
+    for m in recipe.merges:
+        digest = file_sha256(Path(m.scan))
+        if m.scan_sha256 is not None and m.scan_sha256 != digest:
+            raise InputError(f"{m.scan} has changed since the recipe was written (sha256 {digest[:12]}...)")
+        scan = read_scan(m.scan, m.units, m.up, mesh_spacing_m=gap / 2, seed=m.mesh_seed)
+        t = check_transform(m.T_map_scan, "T_map_scan")
+        out = merge_points(points, transform_points(t, scan.points), gap, m.keyframe_radius_m, m.replace_footprint,
+                           recipe.extrusion.z_min_m)  # fmt: skip
+        points = out.points
+        figures.append({"scan": str(m.scan), "sha256": digest, "added": out.added,
+                        "keyframe_dropped": out.keyframe_dropped, "map_removed": out.map_removed})  # fmt: skip
+    return points, figures
 
 
 def wall_mask(
@@ -243,14 +275,19 @@ def _intensity(recipe: BuildRecipe, n: int) -> npt.NDArray[np.float32] | None:
     return np.full(n, recipe.output.intensity, dtype=np.float32)
 
 
+def _relative(path: Path, recipe_path: Path) -> str:
+    try:
+        return os.path.relpath(path.resolve(), recipe_path.resolve().parent)
+    except ValueError:  # another drive on Windows
+        return str(path.resolve())
+
+
 def recipe_yaml(recipe: BuildRecipe, report: dict[str, Any], recipe_path: Path) -> str:
     """The text of ``map.yaml``: the recipe (drawing path relative to the file where possible) and the report."""
-    data = recipe.to_yaml_dict()
-    drawing = Path(recipe.drawing).resolve()
-    try:
-        data["drawing"] = os.path.relpath(drawing, recipe_path.resolve().parent)
-    except ValueError:  # another drive on Windows
-        data["drawing"] = str(drawing)
+    data: dict[str, Any] = recipe.to_yaml_dict()
+    data["drawing"] = _relative(Path(recipe.drawing), recipe_path)
+    for m, d in zip(recipe.merges, data["merges"], strict=True):
+        d["scan"] = _relative(Path(m.scan), recipe_path)
     doc = {"plan2pcd": __version__, "recipe": data, "report": report}
     header = "# plan2pcd build recipe and report. Rebuild the map with: plan2pcd build --recipe THIS_FILE -o MAP.pcd\n"
     return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110)

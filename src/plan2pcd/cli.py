@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -431,6 +432,70 @@ def match(
     table.add_row("scan points", f"{data['scan_points_used']:,} after the {leaf:g} m filter")
     table.add_row("time", f"{data['elapsed_ms']:.1f} ms align, {data['filter_ms']:.1f} ms filter")
     Console().print(table)
+
+
+@app.command()
+def merge(
+    map_pcd: Annotated[
+        Path, typer.Argument(metavar="MAP", help="The map, a PCD file (its recipe MAP.yaml beside it).")
+    ],
+    scan: Annotated[Path, typer.Argument(metavar="SCAN", help="The scan: PLY, OBJ, PCD, LAS/LAZ, E57, XYZ or PTS.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="The merged map to write.")],
+    at: Annotated[
+        str | None, typer.Option(help="Rough pose of the scan in the map: x,y,yaw (metres, degrees).")
+    ] = None,
+    z: Annotated[float, typer.Option(help="Height of the scan's origin in the map, metres.")] = 0.0,
+    match_: Annotated[
+        list[str] | None,
+        typer.Option("--match", help='"SX,SY MX,MY": a scan point and the map point it is (twice or more).'),
+    ] = None,
+    units: Annotated[str, typer.Option(help="Units of the scan file: m, cm, mm, ft, in.")] = "m",
+    up: Annotated[str, typer.Option(help="The scan's up axis: z, or y (phone and tablet apps).")] = "z",
+    replace_footprint: Annotated[
+        bool, typer.Option("--replace-footprint", help="Remove map points under the scanned object.")
+    ] = False,
+    keyframe_radius: Annotated[
+        float | None,
+        typer.Option(help="Scan points this near a map point duplicate it and are dropped [default: gap]."),
+    ] = None,
+    min_fitness: Annotated[float, typer.Option(help="Least share of the scan that must overlap the map.")] = 0.2,
+    accept: Annotated[bool, typer.Option("--accept", help="Merge even when the fit is poor or ambiguous.")] = False,
+    no_refine: Annotated[
+        bool, typer.Option("--no-refine", help="Use the given pose as it is (no registration).")
+    ] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
+    preview: Annotated[Path | None, typer.Option(help="PNG: top and side views before and after refinement.")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Place a tablet scan into a map (registration refines the rough pose) and write the merged map."""
+    from plan2pcd.merge import merge_scan, pose_from_at, pose_from_correspondences
+
+    if (at is None) == (not match_):
+        raise ParameterError('expected a rough pose: --at x,y,yaw, or two --match "SX,SY MX,MY" (one of them)')
+    if at is not None:
+        x, y, yaw = _floats(at, 3, "--at as x,y,yaw (metres, degrees)")
+        t0 = pose_from_at(x, y, yaw, z)
+    else:
+        pairs = [_floats(m, 4, '--match as "SX,SY MX,MY"') for m in match_ or []]
+        t0 = pose_from_correspondences([p[:2] for p in pairs], [p[2:] for p in pairs], z)
+    rep = merge_scan(
+        map_pcd, scan, output, T_map_scan_init=t0, units=units, up=up, replace_footprint=replace_footprint,
+        keyframe_radius_m=keyframe_radius, min_fitness=min_fitness, accept=accept, refine=not no_refine, force=force,
+        preview=preview,
+    )  # fmt: skip
+    if json_out:
+        typer.echo(json.dumps(rep.to_dict()))
+        return
+    from plan2pcd.transforms import xyzrpy_from_matrix
+
+    p = rep.placement
+    x, y, zz, _, _, yaw = xyzrpy_from_matrix(p.T_map_scan)
+    typer.echo(f"placed at x {x:.3f} y {y:.3f} z {zz:.3f} m, yaw {math.degrees(yaw):.2f} deg: {p.verdict} ({p.reason})")
+    typer.echo(
+        f"added {rep.outcome.added:,} points, dropped {rep.outcome.keyframe_dropped:,} that duplicate the map, "
+        f"removed {rep.outcome.map_removed:,} map points; wrote {rep.output} and {rep.recipe_path}"
+        + ("" if rep.rebuildable else " (a record only: the base map has no matching recipe)")
+    )
 
 
 @app.command()

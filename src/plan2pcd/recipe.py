@@ -124,6 +124,31 @@ class Output(_Section):
     intensity: float | None = None
 
 
+class MergeStep(_Section):
+    """A scan merged into the map at a fixed pose (found once by registration, then replayed exactly)."""
+
+    scan: Path
+    scan_sha256: str | None = None
+    units: str = "m"
+    up: str = "z"
+    T_map_scan: list[list[float]]
+    replace_footprint: bool = False
+    keyframe_radius_m: Annotated[float, Field(gt=0)] | None = None
+    mesh_seed: int = 0
+
+    @model_validator(mode="after")
+    def _check(self) -> MergeStep:
+        from plan2pcd.scans import UNITS
+
+        if self.units not in UNITS:
+            raise ValueError(f"units must be one of {', '.join(UNITS)}, got {self.units!r}")
+        if self.up not in ("z", "y"):
+            raise ValueError(f"up must be z or y, got {self.up!r}")
+        if len(self.T_map_scan) != 4 or any(len(row) != 4 for row in self.T_map_scan):
+            raise ValueError("T_map_scan must be a 4x4 matrix")
+        return self
+
+
 class BuildRecipe(_Section):
     """Everything that decides a map. ``drawing`` is relative to the recipe file's folder when loaded."""
 
@@ -135,6 +160,7 @@ class BuildRecipe(_Section):
     sampling: Sampling = Sampling()
     extrusion: Extrusion = Extrusion()
     output: Output = Output()
+    merges: list[MergeStep] = []
 
     @model_validator(mode="before")
     @classmethod
@@ -218,4 +244,5 @@ def load_recipe(path: str | Path) -> BuildRecipe:
     recipe = validated(BuildRecipe, data)
     if not recipe.drawing.is_absolute():
         recipe = recipe.model_copy(update={"drawing": (path.parent / recipe.drawing)})
-    return recipe
+    merges = [m if m.scan.is_absolute() else m.model_copy(update={"scan": path.parent / m.scan}) for m in recipe.merges]
+    return recipe.model_copy(update={"merges": merges})
