@@ -147,13 +147,20 @@ def build_map(
         floor3d = extrude(floor_xy, levels[:1])
         points = np.concatenate([walls3d, floor3d]).astype(np.float32).astype(np.float64)
     merge_figures: list[dict[str, Any]] = []
-    if recipe.merges:
+    update_figures: list[dict[str, Any]] = []
+    if recipe.merges or recipe.updates:
         with step("merge"):
             points, merge_figures = apply_merges(points, recipe)
+            if recipe.updates:
+                from plan2pcd.update import apply_updates
+
+                points, update_figures = apply_updates(points, recipe)
     merges = [
         m.model_copy(update={"scan_sha256": f["sha256"]}) for m, f in zip(recipe.merges, merge_figures, strict=True)
     ]
     saved_recipe = recipe.model_copy(update={"drawing_sha256": digest, "merges": merges})
+    if update_figures:  # the steps with the hashes of their files
+        saved_recipe = saved_recipe.model_copy(update={"updates": [f.pop("step") for f in update_figures]})
     report: dict[str, Any] = {
         "drawing": {"format": info.format, "width_px": info.width, "height_px": info.height, "crop_px": list(crop)},
         "scale": {
@@ -175,6 +182,7 @@ def build_map(
             "floor_points": len(floor_xy),
             "points": len(points),
             "merged_scans": merge_figures,
+            "updates": update_figures,
             "bounds_min": points.min(axis=0).round(4).tolist(),
             "bounds_max": points.max(axis=0).round(4).tolist(),
         },
@@ -203,23 +211,28 @@ def build_map(
 def apply_merges(points: FloatArray, recipe: BuildRecipe) -> tuple[FloatArray, list[dict[str, Any]]]:
     """Merge the recipe's scans into the map points, each at its recorded pose."""
     from plan2pcd.merge import merge_points
-    from plan2pcd.scans import read_scan
-    from plan2pcd.transforms import check_transform, transform_points
 
-    gap = recipe.sampling.gap_m
     figures = []
     for m in recipe.merges:
-        digest = file_sha256(Path(m.scan))
-        if m.scan_sha256 is not None and m.scan_sha256 != digest:
-            raise InputError(f"{m.scan} has changed since the recipe was written (sha256 {digest[:12]}...)")
-        scan = read_scan(m.scan, m.units, m.up, mesh_spacing_m=gap / 2, seed=m.mesh_seed)
-        t = check_transform(m.T_map_scan, "T_map_scan")
-        out = merge_points(points, transform_points(t, scan.points), gap, m.keyframe_radius_m, m.replace_footprint,
+        scan_map, digest = placed_scan(m, recipe)
+        out = merge_points(points, scan_map, recipe.sampling.gap_m, m.keyframe_radius_m, m.replace_footprint,
                            recipe.extrusion.z_min_m)  # fmt: skip
         points = out.points
         figures.append({"scan": str(m.scan), "sha256": digest, "added": out.added,
                         "keyframe_dropped": out.keyframe_dropped, "map_removed": out.map_removed})  # fmt: skip
     return points, figures
+
+
+def placed_scan(m: Any, recipe: BuildRecipe) -> tuple[FloatArray, str]:
+    """A recipe's merged scan, read (its file checked against the recorded hash) and put at its pose."""
+    from plan2pcd.scans import read_scan
+    from plan2pcd.transforms import check_transform, transform_points
+
+    digest = file_sha256(Path(m.scan))
+    if m.scan_sha256 is not None and m.scan_sha256 != digest:
+        raise InputError(f"{m.scan} has changed since the recipe was written (sha256 {digest[:12]}...)")
+    scan = read_scan(m.scan, m.units, m.up, mesh_spacing_m=recipe.sampling.gap_m / 2, seed=m.mesh_seed)
+    return transform_points(check_transform(m.T_map_scan, "T_map_scan"), scan.points), digest
 
 
 def wall_mask(
@@ -288,6 +301,11 @@ def recipe_yaml(recipe: BuildRecipe, report: dict[str, Any], recipe_path: Path) 
     data["drawing"] = _relative(Path(recipe.drawing), recipe_path)
     for m, d in zip(recipe.merges, data["merges"], strict=True):
         d["scan"] = _relative(Path(m.scan), recipe_path)
+    for u, d in zip(recipe.updates, data["updates"], strict=True):
+        if u.drawing is not None:
+            d["drawing"] = _relative(Path(u.drawing), recipe_path)
+        if u.scan is not None:
+            d["scan"]["scan"] = _relative(Path(u.scan.scan), recipe_path)
     doc = {"plan2pcd": __version__, "recipe": data, "report": report}
     header = "# plan2pcd build recipe and report. Rebuild the map with: plan2pcd build --recipe THIS_FILE -o MAP.pcd\n"
     return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110)

@@ -499,6 +499,81 @@ def merge(
 
 
 @app.command()
+def update(
+    map_pcd: Annotated[
+        Path, typer.Argument(metavar="MAP", help="The map, a PCD file (its recipe MAP.yaml beside it).")
+    ],
+    region: Annotated[str, typer.Option(help='The region: "X1,Y1 X2,Y2 X3,Y3 ..." in map metres (or pixels).')],
+    output: Annotated[Path, typer.Option("--output", "-o", help="The updated map to write.")],
+    pixels: Annotated[bool, typer.Option("--pixels", help="The region's corners are drawing pixels.")] = False,
+    remove: Annotated[bool, typer.Option("--remove", help="Remove everything in the region.")] = False,
+    drawing: Annotated[
+        Path | None, typer.Option(help="Rebuild the region from this updated drawing (the map's recipe otherwise).")
+    ] = None,
+    scan: Annotated[Path | None, typer.Option(help="Insert this scan in the region (with --at).")] = None,
+    at: Annotated[str | None, typer.Option(help="Rough pose of the scan: x,y,yaw (metres, degrees).")] = None,
+    z: Annotated[float, typer.Option(help="Height of the scan's origin, metres.")] = 0.0,
+    units: Annotated[str, typer.Option(help="Units of the scan file: m, cm, mm, ft, in.")] = "m",
+    up: Annotated[str, typer.Option(help="The scan's up axis: z or y.")] = "z",
+    no_refine: Annotated[bool, typer.Option("--no-refine", help="Use the scan's pose as given.")] = False,
+    accept: Annotated[bool, typer.Option("--accept", help="Insert the scan even when its fit is poor.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Change a map inside a region only: remove, rebuild from an updated drawing, or insert a scan."""
+    from plan2pcd.merge import pose_from_at
+    from plan2pcd.update import parse_polygon, update_map
+
+    chosen = [name for name, on in (("--remove", remove), ("--drawing", drawing), ("--scan", scan)) if on]
+    if len(chosen) != 1:
+        raise ParameterError(f"expected one of --remove, --drawing, --scan, got {', '.join(chosen) or 'none'}")
+    action = {"--remove": "remove", "--drawing": "drawing", "--scan": "scan"}[chosen[0]]
+    t0 = None
+    if action == "scan":
+        if at is None:
+            raise ParameterError("--scan needs the scan's rough pose: --at x,y,yaw")
+        x, y, yaw = _floats(at, 3, "--at as x,y,yaw (metres, degrees)")
+        t0 = pose_from_at(x, y, yaw, z)
+    rep = update_map(
+        map_pcd, output, parse_polygon(region), action=action, pixels=pixels, drawing=drawing, scan=scan,
+        T_map_scan_init=t0, units=units, up=up, refine=not no_refine, accept=accept, force=force,
+    )  # fmt: skip
+    if json_out:
+        typer.echo(json.dumps(rep.to_dict()))
+        return
+    typer.echo(
+        f"{rep.action}: removed {rep.removed:,} and added {rep.added:,} points in the region, kept {rep.kept:,} "
+        f"outside it unchanged; wrote {rep.output} and {rep.recipe_path} in {rep.elapsed_s:.2f} s"
+        + ("" if rep.rebuildable else " (a record only: the map has no matching recipe)")
+    )
+
+
+@app.command()
+def diff(
+    old: Annotated[Path, typer.Argument(help="The old map, a PCD file.")],
+    new: Annotated[Path, typer.Argument(help="The new map, a PCD file.")],
+    tolerance: Annotated[float, typer.Option(help="Points nearer than this (metres) count as the same.")] = 1e-4,
+    preview: Annotated[Path | None, typer.Option(help="PNG: top view with removed and added points.")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite the preview.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """What changed between two maps, and where."""
+    from plan2pcd.update import diff_maps
+
+    d = diff_maps(old, new, tolerance, preview, force)
+    if json_out:
+        typer.echo(json.dumps(d.to_dict()))
+        return
+    typer.echo(f"unchanged {d.unchanged:,}, removed {d.removed:,}, added {d.added:,} points")
+    for name, box in (("removed", d.bounds_removed), ("added", d.bounds_added)):
+        if box:
+            typer.echo(f"  {name} within x {box[0]:.2f}..{box[3]:.2f}, y {box[1]:.2f}..{box[4]:.2f}, "
+                       f"z {box[2]:.2f}..{box[5]:.2f} m")  # fmt: skip
+    for cell in d.changed_cells[:10]:
+        typer.echo(f"  1 m cell at x {cell['x']:.1f}, y {cell['y']:.1f}: -{cell['removed']:,} +{cell['added']:,}")
+
+
+@app.command()
 def sample(
     folder: Annotated[Path, typer.Argument(help="Folder to write the sample into (created if missing).")],
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing files.")] = False,

@@ -298,7 +298,7 @@ def merge_scan(
     from plan2pcd.imageio import file_sha256
     from plan2pcd.outputs import check_writable, write_atomic
     from plan2pcd.pcd import encode_pcd, read_pcd
-    from plan2pcd.recipe import MergeStep, load_recipe
+    from plan2pcd.recipe import MergeStep
     from plan2pcd.scans import read_scan
     from plan2pcd.transforms import check_transform
 
@@ -308,13 +308,7 @@ def merge_scan(
     check_writable(targets, force)
     t_init = check_transform(T_map_scan_init, "the initial pose of the scan")
     cloud = read_pcd(map_path)
-    base_recipe_path = recipe_path_for(map_path)
-    recipe = None
-    if base_recipe_path.is_file():
-        candidate = load_recipe(base_recipe_path)
-        report = yaml.safe_load(base_recipe_path.read_text(encoding="utf-8")).get("report", {})
-        if report.get("map_sha256") == file_sha256(map_path):
-            recipe = candidate
+    recipe = recipe_of(map_path)
     gap = gap_m or (recipe.sampling.gap_m if recipe is not None else _spacing(cloud.points))
     scan = read_scan(scan_path, units, up, mesh_spacing_m=gap / 2, seed=0)
     if refine:
@@ -347,7 +341,12 @@ def merge_scan(
     if recipe is not None:
         import hashlib
 
-        new_recipe = recipe.model_copy(update={"merges": [*recipe.merges, step]})
+        if recipe.updates:  # keep the order of edits: a merge after an update is replayed after it
+            from plan2pcd.recipe import UpdateStep
+
+            new_recipe = recipe.model_copy(update={"updates": [*recipe.updates, UpdateStep(action="merge", scan=step)]})
+        else:
+            new_recipe = recipe.model_copy(update={"merges": [*recipe.merges, step]})
         rep = {"merge": record, "map_sha256": hashlib.sha256(data).hexdigest()}
         write_atomic(out_recipe, recipe_yaml(new_recipe, rep, out_recipe).encode("utf-8"), force)
     else:
@@ -356,6 +355,27 @@ def merge_scan(
         text = "# plan2pcd merge record (the base map has no recipe, so this map cannot be rebuilt from it)\n"
         write_atomic(out_recipe, (text + yaml.safe_dump(doc, sort_keys=False)).encode("utf-8"), force)
     return MergeReport(placement, t_init, outcome, output, out_recipe, recipe is not None, preview)
+
+
+def recipe_of(map_path: Any) -> Any:
+    """The recipe beside a map (``MAP.yaml``) if it describes this very file (by its hash), else None."""
+    from pathlib import Path
+
+    import yaml
+
+    from plan2pcd.build import recipe_path_for
+    from plan2pcd.imageio import file_sha256
+    from plan2pcd.recipe import load_recipe
+
+    path = recipe_path_for(Path(map_path))
+    if not path.is_file():
+        return None
+    doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    if not isinstance(doc, dict) or "recipe" not in doc:
+        return None
+    if (doc.get("report") or {}).get("map_sha256") != file_sha256(Path(map_path)):
+        return None
+    return load_recipe(path)
 
 
 def _spacing(points: FloatArray) -> float:

@@ -149,6 +149,29 @@ class MergeStep(_Section):
         return self
 
 
+class UpdateStep(_Section):
+    """A change of the map made after it was built: inside a region (a polygon in map metres), remove
+    everything, rebuild from an updated drawing, or insert a scan; or (``merge``) merge a scan anywhere."""
+
+    action: str
+    region_m: list[tuple[float, float]] | None = None
+    drawing: Path | None = None
+    drawing_sha256: str | None = None
+    scan: MergeStep | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> UpdateStep:
+        if self.action not in ("remove", "drawing", "scan", "merge"):
+            raise ValueError(f"action must be remove, drawing, scan or merge, got {self.action!r}")
+        if self.action != "merge" and (self.region_m is None or len(self.region_m) < 3):
+            raise ValueError(f"a {self.action} update needs a region of three or more corners")
+        if self.action == "drawing" and self.drawing is None:
+            raise ValueError("a drawing update needs the updated drawing")
+        if self.action in ("scan", "merge") and self.scan is None:
+            raise ValueError(f"a {self.action} update needs its scan")
+        return self
+
+
 class BuildRecipe(_Section):
     """Everything that decides a map. ``drawing`` is relative to the recipe file's folder when loaded."""
 
@@ -161,6 +184,7 @@ class BuildRecipe(_Section):
     extrusion: Extrusion = Extrusion()
     output: Output = Output()
     merges: list[MergeStep] = []
+    updates: list[UpdateStep] = []
 
     @model_validator(mode="before")
     @classmethod
@@ -242,7 +266,25 @@ def load_recipe(path: str | Path) -> BuildRecipe:
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a recipe mapping, got {type(data).__name__}")
     recipe = validated(BuildRecipe, data)
-    if not recipe.drawing.is_absolute():
-        recipe = recipe.model_copy(update={"drawing": (path.parent / recipe.drawing)})
-    merges = [m if m.scan.is_absolute() else m.model_copy(update={"scan": path.parent / m.scan}) for m in recipe.merges]
-    return recipe.model_copy(update={"merges": merges})
+    return resolve_paths(recipe, path.parent)
+
+
+def resolve_paths(recipe: BuildRecipe, folder: Path) -> BuildRecipe:
+    """The recipe with its relative paths (drawing, scans, updated drawings) taken relative to ``folder``."""
+
+    def fix(p: Path) -> Path:
+        return p if p.is_absolute() else folder / p
+
+    def fix_merge(m: MergeStep) -> MergeStep:
+        return m.model_copy(update={"scan": fix(m.scan)})
+
+    updates = [
+        u.model_copy(update={
+            "drawing": fix(u.drawing) if u.drawing is not None else None,
+            "scan": fix_merge(u.scan) if u.scan is not None else None,
+        })
+        for u in recipe.updates
+    ]  # fmt: skip
+    return recipe.model_copy(update={
+        "drawing": fix(recipe.drawing), "merges": [fix_merge(m) for m in recipe.merges], "updates": updates,
+    })  # fmt: skip
