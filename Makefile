@@ -34,6 +34,8 @@ test: lint
 bench: $(VENV)/.test
 	$(BIN)/python benchmarks/bench_build.py
 	$(BIN)/python benchmarks/bench_ndt.py
+	$(BIN)/python benchmarks/bench_merge.py
+	$(BIN)/python benchmarks/bench_update.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
