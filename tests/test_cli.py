@@ -56,7 +56,7 @@ def test_pairs_and_residuals_in_the_summary(capsys: pytest.CaptureFixture[str], 
 
 def test_sample_command(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     code, stdout, _ = run(capsys, "sample", tmp_path / "s")
-    assert code == 0 and len(stdout.split()) == 3
+    assert code == 0 and len(stdout.split()) == 4
     code, _, err = run(capsys, "sample", tmp_path / "s")
     assert code == 1 and "exists" in err
 

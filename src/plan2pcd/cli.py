@@ -574,6 +574,36 @@ def diff(
 
 
 @app.command()
+def simulate(
+    scene: Annotated[Path, typer.Argument(help="The scene YAML (the true building).")],
+    out: Annotated[Path, typer.Option("--out", help="Folder to write into.")],
+    test_points: Annotated[
+        str | None, typer.Option(help="Visit the scene's test points in this order, e.g. C,F,B,E,A,D.")
+    ] = None,
+    dwell: Annotated[float, typer.Option(help="Seconds at each test point.")] = 10.0,
+    speed: Annotated[float, typer.Option(help="Speed between test points, m/s.")] = 0.5,
+    trajectory: Annotated[
+        Path | None, typer.Option(help="A trajectory YAML (test points or a path of via points).")
+    ] = None,
+    lidar: Annotated[str, typer.Option(help="vlp16, or a LiDAR model YAML.")] = "vlp16",
+    fmt: Annotated[str, typer.Option("--format", help="bag (ROS 2, mcap) or pcd (a folder of PCD files).")] = "bag",
+    topic: Annotated[str, typer.Option(help="Topic of the PointCloud2 messages in the bag.")] = "/points_raw",
+    seed: Annotated[int, typer.Option(help="Seed of the range noise.")] = 0,
+    lidar_map_voxel: Annotated[float, typer.Option(help="Voxel of the LiDAR map (0: no map).")] = 0.2,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
+) -> None:
+    """Simulate LiDAR scans in a scene along a trajectory: a bag or PCD folder, ground truth and a LiDAR map."""
+    from plan2pcd.sim import load_lidar, trajectory_from_options
+    from plan2pcd.sim import simulate as run
+
+    traj = trajectory_from_options(test_points, dwell, speed, trajectory)
+    rep = run(scene, out, trajectory=traj, lidar=load_lidar(lidar), fmt=fmt, seed=seed,
+              lidar_map_voxel_m=lidar_map_voxel or None, topic=topic, force=force)  # fmt: skip
+    typer.echo(f"{rep.scans:,} scans over {rep.duration_s:.1f} s ({rep.scans_per_s:.0f} scans/s): {rep.output}, "
+               f"{rep.ground_truth}" + (f", {rep.lidar_map}" if rep.lidar_map else ""))  # fmt: skip
+
+
+@app.command()
 def sample(
     folder: Annotated[Path, typer.Argument(help="Folder to write the sample into (created if missing).")],
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing files.")] = False,

@@ -10,11 +10,12 @@ import yaml
 
 from plan2pcd.outputs import check_writable, write_atomic
 
-FILES = ("factory.png", "factory_truth.yaml", "factory_recipe.yaml")
+FILES = ("factory.png", "factory_truth.yaml", "factory_recipe.yaml", "factory_scene.yaml")
 
 
 def sample_path(name: str = "factory.png") -> Path:
-    """Path of a bundled sample file (``factory.png``, ``factory_truth.yaml``, ``factory_recipe.yaml``)."""
+    """Path of a bundled sample file (``factory.png``, ``factory_truth.yaml``, ``factory_recipe.yaml``,
+    ``factory_scene.yaml``)."""
     if name not in FILES:
         raise ValueError(f"expected one of {', '.join(FILES)}, got {name!r}")
     return Path(str(resources.files(__name__).joinpath(name)))

@@ -208,13 +208,56 @@ def recipe() -> dict[str, Any]:
     }
 
 
+TEST_POINTS = {  # the paper's A-F: places in the hall, the corridor by the offices and the store
+    "A": (4.0, 4.0, 0.0),
+    "B": (15.0, 6.0, 90.0),
+    "C": (20.0, 15.0, 0.0),
+    "D": (34.0, 4.0, 180.0),
+    "E": (33.0, 15.0, -90.0),
+    "F": (8.0, 16.0, 45.0),
+}
+
+
+def scene() -> dict[str, Any]:
+    """The true building of the sample, for simulation: the walls at their real heights, the floor, the
+    machines and shelving the drawing only outlines, the stairway (open below the flight) and test points."""
+    heights = {"outer": 6.0, "inner": 3.0, "pillar": 6.0}
+    return {
+        "walls": [{"name": w["name"], "rect_m": w["rect_m"], "height_m": heights[w["kind"]]} for w in _walls()],
+        "floor": True,
+        "ceiling_m": None,
+        "boxes": [
+            {"name": m["name"], "rect_m": m["rect_m"], "height_m": m["height_m"]}
+            for m in MACHINES
+            if not m["name"].startswith("SHELF")
+        ],
+        "shelving": [
+            {"name": m["name"], "rect_m": m["rect_m"], "height_m": m["height_m"], "levels": 4}
+            for m in MACHINES
+            if m["name"].startswith("SHELF")
+        ],
+        "stairways": [
+            {
+                "name": STAIRWAY["name"],
+                "rect_m": STAIRWAY["rect_m"],
+                "steps": STAIRWAY["steps"],
+                "rise_m": STAIRWAY["rise_m"],
+                "direction": STAIRWAY["direction"],
+            }
+        ],
+        "meshes": [],
+        "test_points": {k: list(v) for k, v in TEST_POINTS.items()},
+    }
+
+
 def write(folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     png = folder / "factory.png"
     if not cv2.imwrite(str(png), render()):
         raise OSError(f"cannot write {png}")
     paths = [png]
-    for name, data in (("factory_truth.yaml", truth()), ("factory_recipe.yaml", recipe())):
+    for name, data in (("factory_truth.yaml", truth()), ("factory_recipe.yaml", recipe()),
+                       ("factory_scene.yaml", scene())):  # fmt: skip
         p = folder / name
         p.write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=110), encoding="utf-8")
         paths.append(p)

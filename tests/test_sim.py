@@ -1,0 +1,128 @@
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("open3d")
+
+from plan2pcd.bags import read_scans, read_tum, write_tum
+from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.sample import sample_path
+from plan2pcd.sim import (
+    VLP16,
+    Box,
+    Lidar,
+    PathTrajectory,
+    Raycaster,
+    Scene,
+    Stairway,
+    TestPointsTrajectory,
+    Trajectory,
+    ViaPoint,
+    Wall,
+    load_scene,
+    sample_trajectory,
+    simulate,
+)
+from plan2pcd.transforms import matrix_from_xyzrpy, transform_points
+
+ROOM = Scene(
+    walls=[Wall(rect_m=(0, 0, 10, 0.2), height_m=3), Wall(rect_m=(0, 7.8, 10, 8), height_m=3),
+           Wall(rect_m=(0, 0.2, 0.2, 7.8), height_m=3), Wall(rect_m=(9.8, 0.2, 10, 7.8), height_m=3)],
+    test_points={"A": (5.0, 4.0, 0.0), "B": (2.0, 2.0, 90.0)},
+)  # fmt: skip
+
+
+def test_vlp16_model() -> None:
+    d, ring = VLP16.directions()
+    assert len(d) == 16 * 1800 and ring.max() == 15
+    el = np.degrees(np.arcsin(d[:, 2]))
+    assert el.min() == pytest.approx(-15) and el.max() == pytest.approx(15)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+
+
+def test_ranges_against_known_walls() -> None:
+    lidar = Lidar(elevations_deg=[0.0], azimuth_step_deg=90.0, range_noise_m=0.0)
+    rc = Raycaster(ROOM, lidar)
+    pts = rc.scan(matrix_from_xyzrpy(5.0, 4.0, 1.0, 0, 0, 0), np.random.default_rng(0))
+    # Rays along +x, +y, -x, -y from (5, 4) hit the inner faces at x = 9.8, y = 7.8, x = 0.2, y = 0.2.
+    np.testing.assert_allclose(pts, [[4.8, 0, 0], [0, 3.8, 0], [-4.8, 0, 0], [0, -3.8, 0]], atol=1e-4)
+    yawed = rc.scan(matrix_from_xyzrpy(5.0, 4.0, 1.0, 0, 0, math.pi / 2), np.random.default_rng(0))
+    np.testing.assert_allclose(yawed, [[3.8, 0, 0], [0, 4.8, 0], [-3.8, 0, 0], [0, -4.8, 0]], atol=1e-4)
+
+
+def test_floor_noise_and_stairway_open_below() -> None:
+    scene = ROOM.model_copy(update={"stairways": [Stairway(rect_m=(3, 3, 6, 4), steps=6, rise_m=1.8)]})
+    lidar = Lidar(elevations_deg=[-90.0 + 1e-6], azimuth_step_deg=120.0, range_noise_m=0.03)
+    rc = Raycaster(scene, lidar)
+    rng = np.random.default_rng(1)
+    down = np.concatenate([rc.scan(matrix_from_xyzrpy(2.0, 6.0, 1.0, 0, 0, 0), rng) for _ in range(300)])
+    assert abs(down[:, 2].mean() + 1.0) < 0.005 and abs(down[:, 2].std() - 0.03) < 0.005  # floor 1 m down
+    # Under the top tread (z 1.65..1.8) a sensor at 1.0 m sees the floor: the space below the flight is open.
+    under = rc.scan(matrix_from_xyzrpy(5.8, 3.5, 1.0, 0, 0, 0), np.random.default_rng(2))
+    assert abs(under[:, 2].mean() + 1.0) < 0.1
+    up = Raycaster(scene, Lidar(elevations_deg=[90.0 - 1e-6], azimuth_step_deg=120.0, range_noise_m=0.0))
+    above = up.scan(matrix_from_xyzrpy(5.8, 3.5, 1.0, 0, 0, 0), np.random.default_rng(2))
+    assert np.allclose(above[:, 2], 1.8 - 0.15 - 1.0, atol=1e-4)  # the underside of the top tread
+
+
+def test_trajectories() -> None:
+    t, p = sample_trajectory(Trajectory(test_points=TestPointsTrajectory(order=["A", "B"], dwell_s=2, speed_m_s=1.0)),
+                             ROOM, 10.0)  # fmt: skip
+    assert np.allclose(p[:20], [5.0, 4.0, 0.0]) and np.allclose(p[-20:], [2.0, 2.0, math.pi / 2])
+    moving = p[20:-20]
+    step = np.hypot(*np.diff(moving[:, :2], axis=0).T)
+    assert np.allclose(step, 0.1, atol=0.01)  # 1 m/s at 10 Hz
+    assert np.allclose(np.diff(t), 0.1)
+    path = Trajectory(path=PathTrajectory(via=[ViaPoint(x=0, y=0, speed_m_s=1.0), ViaPoint(x=10, y=0, speed_m_s=1.0)]))
+    _, q = sample_trajectory(path, ROOM, 10.0)
+    assert len(q) == pytest.approx(101, abs=1) and np.allclose(q[:, 2], 0.0)
+    with pytest.raises(ParameterError, match="not in the scene"):
+        sample_trajectory(Trajectory(test_points=TestPointsTrajectory(order=["Z"])), ROOM, 10.0)
+
+
+def test_simulate_bag_and_pcd_round_trip(tmp_path: Path) -> None:
+    traj = Trajectory(test_points=TestPointsTrajectory(order=["A", "B"], dwell_s=0.3, speed_m_s=2.0))
+    for fmt in ("bag", "pcd"):
+        rep = simulate(ROOM, tmp_path / fmt, trajectory=traj, fmt=fmt, seed=3)
+        stamps, poses = read_tum(rep.ground_truth)
+        scans = list(read_scans(rep.output))
+        assert len(scans) == len(stamps) == rep.scans > 5
+        np.testing.assert_allclose([s for s, _ in scans], stamps, atol=1e-6)
+        # Every scan point, put at its true pose, lies on a wall face or the floor.
+        for (_, pts), pose in zip(scans[::3], poses[::3], strict=True):
+            m = transform_points(pose, pts)
+            on_floor = np.abs(m[:, 2]) < 0.12
+            on_wall = (np.minimum.reduce([np.abs(m[:, 0] - 0.2), np.abs(m[:, 0] - 9.8), np.abs(m[:, 1] - 0.2),
+                                          np.abs(m[:, 1] - 7.8)]) < 0.12)  # fmt: skip
+            assert (on_floor | on_wall).mean() > 0.99
+    assert (tmp_path / "bag" / "lidar_map.pcd").is_file()
+    with pytest.raises(InputError, match="exists"):
+        simulate(ROOM, tmp_path / "bag", trajectory=traj)
+
+
+def test_tum_round_trip(tmp_path: Path) -> None:
+    poses = [matrix_from_xyzrpy(1, 2, 3, 0.1, -0.2, 0.3), matrix_from_xyzrpy(-1, 0, 0.5, 0, 0, 3.0)]
+    write_tum(tmp_path / "p.tum", [0.0, 0.1], poses)
+    t, back = read_tum(tmp_path / "p.tum")
+    np.testing.assert_allclose(t, [0.0, 0.1])
+    for a, b in zip(poses, back, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_bundled_scene_and_bad_scenes(tmp_path: Path) -> None:
+    scene = load_scene(sample_path("factory_scene.yaml"))
+    assert set(scene.test_points) == set("ABCDEF") and scene.stairways and scene.boxes and scene.shelving
+    (tmp_path / "s.yaml").write_text("walls: []\nmeshes:\n  - {path: missing.obj}\n")
+    with pytest.raises(InputError, match="does not exist"):
+        load_scene(tmp_path / "s.yaml")
+    (tmp_path / "t.yaml").write_text("boxes:\n  - {rect_m: [0, 0, -1, 1], height_m: 1}\n")
+    with pytest.raises(InputError, match="X1 > X0"):
+        load_scene(tmp_path / "t.yaml")
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="greater than 0"):
+        Box(rect_m=(0, 0, 1, 1), height_m=-1)
