@@ -126,3 +126,29 @@ def test_bundled_scene_and_bad_scenes(tmp_path: Path) -> None:
 
     with pytest.raises(ValidationError, match="greater than 0"):
         Box(rect_m=(0, 0, 1, 1), height_m=-1)
+
+
+def test_survey_map_holds_what_a_lidar_sees(tmp_path: Path) -> None:
+    from plan2pcd import build_map
+
+    from .helpers import draw_walls
+
+    # A 10 x 8 m room with 0.2 m walls and a 0.4 m pillar in the middle.
+    rects = [(0, 0, 1000, 20), (0, 780, 1000, 800), (0, 20, 20, 780), (980, 20, 1000, 780), (480, 380, 520, 420)]
+    draw_walls(tmp_path / "room.png", (1000, 800), rects)
+    res = build_map(tmp_path / "room.png", metres_per_pixel=0.01, gap_m=0.2, walls="survey", height_m=3.0,
+                    survey_spacing_m=2.0)  # fmt: skip
+    p = res.points
+    fig = res.report["figures"]
+    assert fig["survey_poses"] >= 8
+    floor = np.abs(p[:, 2]) < 0.05
+    # Wall points lie on the faces that face the room: x = 0.2 or 9.8, y = 0.2 or 7.8, or the pillar's faces;
+    # none inside a wall, none on the outer faces.
+    walls = p[~floor]
+    d = np.minimum.reduce([np.abs(walls[:, 0] - 0.2), np.abs(walls[:, 0] - 9.8), np.abs(walls[:, 1] - 0.2),
+                           np.abs(walls[:, 1] - 7.8), np.maximum(np.abs(walls[:, 0] - 5.0), np.abs(walls[:, 1] - 4.0))
+                           - 0.2])  # fmt: skip
+    assert np.abs(d).max() < 0.12 and walls[:, 2].max() <= 3.0
+    inside_room = (p[:, 0] > 0.2) & (p[:, 0] < 9.8) & (p[:, 1] > 0.2) & (p[:, 1] < 7.8)
+    assert floor[inside_room].sum() > 0.5 * (9.6 * 7.6 / 0.2**2)  # the floor is there, at the gap's density
+    assert (p[:, 0] > 0.0).all() and (p[:, 0] < 10.0).all()  # a closed room: nothing outside it

@@ -130,22 +130,42 @@ def build_map(
         origin = recipe.scale.origin_px if recipe.scale.origin_px is not None else (float(x0), float(y1))
         to_map = PixelToMap(scale.metres_per_pixel, origin, recipe.scale.rotate_deg)
         surface = outline(mask) if recipe.sampling.walls is WallMode.OUTLINE else mask
-    with step("sample"):
-        gap = recipe.sampling.gap_m
-        cell_px = max(gap / scale.metres_per_pixel, 1.0)
-        samples = voxel_grid_2d(surface, cell_px)
-        offset = np.array([x0, y0], dtype=np.float64)
-        wall_xy = to_map.apply(samples.centroids_px + offset)
-        links = cell_links(surface, samples)
-        added = upsample_links(wall_xy, links, gap, recipe.sampling.spacing_tolerance)
-        wall_xy = np.concatenate([wall_xy, added])
-        floor_xy = _floor_points(samples, recipe, offset, to_map) if recipe.extrusion.floor else np.empty((0, 2))
-    with step("extrude"):
-        ext = recipe.extrusion
-        levels = z_levels(ext.z_min_m, ext.height_m, ext.z_gap_m or gap)
-        walls3d = jitter(extrude(wall_xy, levels), recipe.sampling.jitter_m, recipe.sampling.seed)
-        floor3d = extrude(floor_xy, levels[:1])
-        points = np.concatenate([walls3d, floor3d]).astype(np.float32).astype(np.float64)
+    gap = recipe.sampling.gap_m
+    figures: dict[str, Any] = {}
+    if recipe.sampling.walls is WallMode.SURVEY:
+        from plan2pcd.survey import survey_points
+
+        with step("sample"):
+            points, figures = survey_points(mask, to_map, (x0, y0), recipe)
+            points = jitter(points, recipe.sampling.jitter_m, recipe.sampling.seed)
+            points = points.astype(np.float32).astype(np.float64)
+            above_floor = points[:, 2] > recipe.extrusion.z_min_m + gap
+            wall_xy = points[above_floor, :2]
+            figures.update({"wall_points": int(above_floor.sum()), "floor_points": int((~above_floor).sum())})
+    else:
+        with step("sample"):
+            cell_px = max(gap / scale.metres_per_pixel, 1.0)
+            samples = voxel_grid_2d(surface, cell_px)
+            offset = np.array([x0, y0], dtype=np.float64)
+            wall_xy = to_map.apply(samples.centroids_px + offset)
+            links = cell_links(surface, samples)
+            added = upsample_links(wall_xy, links, gap, recipe.sampling.spacing_tolerance)
+            wall_xy = np.concatenate([wall_xy, added])
+            floor_xy = _floor_points(samples, recipe, offset, to_map) if recipe.extrusion.floor else np.empty((0, 2))
+        with step("extrude"):
+            ext = recipe.extrusion
+            levels = z_levels(ext.z_min_m, ext.height_m, ext.z_gap_m or gap)
+            walls3d = jitter(extrude(wall_xy, levels), recipe.sampling.jitter_m, recipe.sampling.seed)
+            floor3d = extrude(floor_xy, levels[:1])
+            points = np.concatenate([walls3d, floor3d]).astype(np.float32).astype(np.float64)
+        figures = {
+            "cell_px": cell_px,
+            "cells": len(samples.cells),
+            "upsampled_points": len(added),
+            "wall_points_2d": len(wall_xy),
+            "z_levels": len(levels),
+            "floor_points": len(floor_xy),
+        }
     merge_figures: list[dict[str, Any]] = []
     update_figures: list[dict[str, Any]] = []
     if recipe.merges or recipe.updates:
@@ -174,12 +194,7 @@ def build_map(
         },
         "figures": {
             "wall_pixels": wall_pixels,
-            "cell_px": cell_px,
-            "cells": len(samples.cells),
-            "upsampled_points": len(added),
-            "wall_points_2d": len(wall_xy),
-            "z_levels": len(levels),
-            "floor_points": len(floor_xy),
+            **figures,
             "points": len(points),
             "merged_scans": merge_figures,
             "updates": update_figures,

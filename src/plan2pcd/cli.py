@@ -183,7 +183,9 @@ def build(
     walls: Annotated[
         WallMode | None,
         typer.Option(
-            help=_help_default(Sampling, "walls", "fill: every wall pixel; outline: wall faces only."),
+            help=_help_default(
+                Sampling, "walls", "fill: every wall pixel; outline: wall faces only; survey: what a LiDAR sees."
+            ),
             rich_help_panel=SAMPLING,
         ),
     ] = None,
@@ -331,12 +333,13 @@ def _print_build_summary(result: Any) -> None:
             f"  pair {i}",
             f"{p['length_m']:g} m measured, {p['scaled_m']:.4f} m scaled, residual {p['residual_m']:+.4f} m",
         )
-    table.add_row(
-        "points",
-        f"{fig['points']:,} ({fig['wall_points_2d']:,} wall points x {fig['z_levels']} levels"
-        + (f" + {fig['floor_points']:,} floor" if fig["floor_points"] else "")
-        + ")",
-    )
+    if "survey_poses" in fig:
+        what = f"surveyed from {fig['survey_poses']} LiDAR poses, {fig['floor_points']:,} on the floor"
+    else:
+        what = f"{fig['wall_points_2d']:,} wall points x {fig['z_levels']} levels" + (
+            f" + {fig['floor_points']:,} floor" if fig["floor_points"] else ""
+        )
+    table.add_row("points", f"{fig['points']:,} ({what})")
     lo, hi = fig["bounds_min"], fig["bounds_max"]
     table.add_row("bounds", f"x {lo[0]:.2f}..{hi[0]:.2f}  y {lo[1]:.2f}..{hi[1]:.2f}  z {lo[2]:.2f}..{hi[2]:.2f} m")
     table.add_row("time", f"{sum(rep['timings_s'].values()):.2f} s")

@@ -18,6 +18,7 @@ class WallMode(str, Enum):
 
     FILL = "fill"  # every pixel of wall ink (the paper's method)
     OUTLINE = "outline"  # only the ink pixels that touch free space: the surfaces a LiDAR sees
+    SURVEY = "survey"  # what a LiDAR sees: scans cast from a grid of poses in the drawing's extruded model
 
 
 class PcdEncoding(str, Enum):

@@ -99,6 +99,11 @@ class Sampling(_Section):
     spacing_tolerance: Annotated[float, Field(ge=0, le=0.5)] = 0.05
     jitter_m: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
     seed: int = 0
+    survey_spacing_m: Annotated[float, Field(gt=0)] = 2.0  # --walls survey: grid of LiDAR poses in free space
+    survey_height_m: Annotated[float, Field(gt=0)] = 1.0  # ... at this height
+    survey_clearance_m: Annotated[float, Field(ge=0)] = 0.5  # ... at least this far from walls
+    survey_close_m: Annotated[float, Field(ge=0)] = 6.0  # openings up to this wide close the building
+    survey_lidar: str = "vlp16"  # ... with this LiDAR model (vlp16 or a YAML file)
 
 
 class Extrusion(_Section):
@@ -109,6 +114,7 @@ class Extrusion(_Section):
     z_gap_m: PositiveFloat | None = None
     floor: bool = False
     floor_close_m: Annotated[float, Field(ge=0)] = 2.0
+    ceiling_m: Annotated[float, Field(gt=0)] | None = None  # --walls survey: a ceiling at this height
 
     @model_validator(mode="after")
     def _check(self) -> Extrusion:

@@ -267,12 +267,12 @@ def _read_mesh(m: PlacedMesh) -> tuple[FloatArray, npt.NDArray[np.int64]]:
 
 
 class Raycaster:
-    """Casts LiDAR scans in a scene."""
+    """Casts LiDAR scans in a scene (or in a triangle mesh given as vertices and faces)."""
 
-    def __init__(self, scene: Scene, lidar: Lidar = VLP16) -> None:
+    def __init__(self, scene: Scene | tuple[FloatArray, npt.NDArray[np.int64]], lidar: Lidar = VLP16) -> None:
         import open3d as o3d
 
-        v, f = scene_triangles(scene)
+        v, f = scene_triangles(scene) if isinstance(scene, Scene) else scene
         mesh = o3d.t.geometry.TriangleMesh()
         mesh.vertex.positions = o3d.core.Tensor(v.astype(np.float32))  # type: ignore[call-overload]
         mesh.triangle.indices = o3d.core.Tensor(f.astype(np.int32))  # type: ignore[call-overload]
