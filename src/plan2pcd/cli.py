@@ -607,6 +607,47 @@ def simulate(
 
 
 @app.command()
+def evaluate(
+    maps: Annotated[list[Path], typer.Option("--map", help="A map (PCD) to judge; repeatable.")],
+    scans: Annotated[Path, typer.Option(help="A bag (ROS 1 .bag, ROS 2 folder, .mcap, .db3) or a PCD folder.")],
+    out: Annotated[Path, typer.Option(help="Folder for the results.")],
+    topic: Annotated[str | None, typer.Option(help="PointCloud2 topic [default: the only one].")] = None,
+    ground_truth: Annotated[Path | None, typer.Option(help="True sensor poses, TUM format.")] = None,
+    init: Annotated[str | None, typer.Option(help="Initial pose x,y,yaw (deg) [default: the first true pose].")] = None,
+    resolution: Annotated[float, typer.Option(help="NDT voxel side, metres.")] = 1.0,
+    leaf: Annotated[float, typer.Option(help="Scan voxel grid filter, metres.")] = 2.0,
+    min_tp: Annotated[float, typer.Option(help="A frame with a lower TP is a failure.")] = 1.0,
+    max_jump: Annotated[float, typer.Option(help="A result this far (m) from its prediction is a failure.")] = 1.0,
+    max_error: Annotated[float, typer.Option(help="With ground truth: an error above this (m) is a failure.")] = 0.5,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Localize every scan of a recording on each map, as Autoware's ndt_matching does; tables and plots."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from plan2pcd.evaluate import FailureRules, parse_init, summary_table
+    from plan2pcd.evaluate import evaluate as run
+    from plan2pcd.localize import NdtConfig
+
+    cfg = NdtConfig.create(resolution_m=resolution, leaf_m=leaf)
+    rules = FailureRules(min_tp=min_tp, max_jump_m=max_jump, max_error_m=max_error)
+    console = Console(stderr=True, quiet=quiet)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:  # fmt: skip
+        tasks: dict[str, Any] = {}
+
+        def on(name: str, done: int, total: int) -> None:
+            if name not in tasks:
+                tasks[name] = bar.add_task(name, total=total)
+            bar.update(tasks[name], completed=done)
+
+        ev = run(maps, scans, out, topic=topic, ground_truth=ground_truth,
+                 T_init=parse_init(init) if init else None, config=cfg, rules=rules, progress=on)  # fmt: skip
+    typer.echo(summary_table(ev.summary))
+    typer.echo(f"results in {ev.out_dir}: summary.md, summary.json, frames_*.csv/json, tp.png, error.png, top_*.png")
+
+
+@app.command()
 def sample(
     folder: Annotated[Path, typer.Argument(help="Folder to write the sample into (created if missing).")],
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing files.")] = False,

@@ -393,6 +393,24 @@ def sample_trajectory(traj: Trajectory, scene: Scene, rate_hz: float) -> tuple[F
     return np.arange(len(arr), dtype=np.float64) * dt, arr
 
 
+def check_clear(scene: Scene, times: FloatArray, planar: FloatArray, height_m: float, margin_m: float = 0.1) -> None:
+    """Refuse a trajectory whose sensor passes through a solid of the scene (a wall, a machine ...)."""
+    solids = [(w.name or "a wall", w.rect_m, 0.0, w.height_m) for w in scene.walls]
+    solids += [(b.name or "a box", b.rect_m, b.z0_m, b.z0_m + b.height_m) for b in scene.boxes]
+    names = {tuple(v): k for k, v in scene.test_points.items()}
+    for name, (x0, y0, x1, y1), z0, z1 in solids:
+        if not z0 <= height_m <= z1:
+            continue
+        hit = ((planar[:, 0] > x0 - margin_m) & (planar[:, 0] < x1 + margin_m) & (planar[:, 1] > y0 - margin_m)
+               & (planar[:, 1] < y1 + margin_m))  # fmt: skip
+        if hit.any():
+            k = int(np.argmax(hit))
+            x, y, yaw = planar[k]
+            tp = names.get((float(x), float(y), round(math.degrees(yaw), 9)))
+            where = f"test point {tp}" if tp else f"the trajectory at t = {times[k]:.1f} s"
+            raise ParameterError(f"{where} ({x:.2f}, {y:.2f}) is inside {name} ({x0:g}..{x1:g}, {y0:g}..{y1:g} m)")
+
+
 def sensor_poses(planar: FloatArray, lidar: Lidar) -> list[FloatArray]:
     """``T_map_sensor`` of each planar robot pose, the sensor ``mount_height_m`` above the floor."""
     return [matrix_from_xyzrpy(x, y, lidar.mount_height_m, 0.0, 0.0, yaw) for x, y, yaw in planar]
@@ -411,6 +429,7 @@ class Simulation:
 def simulate_scans(scene: Scene, lidar: Lidar, traj: Trajectory, seed: int = 0) -> Simulation:
     """Cast a scan at every pose of the trajectory."""
     times, planar = sample_trajectory(traj, scene, lidar.rate_hz)
+    check_clear(scene, times, planar, lidar.mount_height_m)
     poses = sensor_poses(planar, lidar)
     rc = Raycaster(scene, lidar)
     rng = np.random.default_rng(seed)

@@ -208,13 +208,13 @@ def recipe() -> dict[str, Any]:
     }
 
 
-TEST_POINTS = {  # the paper's A-F: places in the hall, the corridor by the offices and the store
-    "A": (4.0, 4.0, 0.0),
-    "B": (15.0, 6.0, 90.0),
-    "C": (20.0, 15.0, 0.0),
-    "D": (34.0, 4.0, 180.0),
-    "E": (33.0, 15.0, -90.0),
-    "F": (8.0, 16.0, 45.0),
+TEST_POINTS = {  # the paper's A-F, placed so that straight drives in the order C, F, B, E, A, D miss everything
+    "A": (5.0, 3.0, 0.0),
+    "B": (18.5, 3.0, 90.0),
+    "C": (21.0, 11.5, 0.0),
+    "D": (34.0, 4.0, 180.0),  # in the store, reached through its door
+    "E": (22.0, 19.5, -90.0),
+    "F": (6.0, 14.5, 45.0),
 }
 
 
