@@ -647,6 +647,32 @@ def evaluate(
     typer.echo(f"results in {ev.out_dir}: summary.md, summary.json, frames_*.csv/json, tp.png, error.png, top_*.png")
 
 
+experiment_app = typer.Typer(help="Reproduce published experiments.", no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
+
+
+@experiment_app.command("paper")
+def experiment_paper(
+    out: Annotated[Path, typer.Option(help="Folder for the maps, results and figures.")],
+    repetitions: Annotated[int, typer.Option(help="Runs of the test-point drive (different noise).")] = 5,
+    dwell: Annotated[float, typer.Option(help="Seconds at each test point.")] = 10.0,
+    seed: Annotated[int, typer.Option(help="Seed of the first run.")] = 0,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress.")] = False,
+) -> None:
+    """The paper's Table 1 / Fig. 12 study on the bundled factory, with pose errors and the wall modes."""
+    from rich.console import Console
+
+    from plan2pcd.evaluate import summary_table
+    from plan2pcd.experiment import paper_experiment
+
+    console = Console(stderr=True, quiet=quiet)
+    with console.status("experiment") as status:
+        res = paper_experiment(out, repetitions=repetitions, dwell_s=dwell, seed=seed,
+                               progress=lambda text: status.update(text))  # fmt: skip
+    typer.echo(summary_table(res.summary))
+    typer.echo(f"{res.seconds:.0f} s; results in {res.out_dir}: summary.md, summary.json, fig12_*.png, maps/")
+
+
 @app.command()
 def sample(
     folder: Annotated[Path, typer.Argument(help="Folder to write the sample into (created if missing).")],

@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.errors import InputError, ParameterError
-from plan2pcd.localize import NdtConfig, NdtMatcher
+from plan2pcd.localize import NdtConfig, NdtMatcher, prepare_scan
 from plan2pcd.transforms import matrix_from_xyzrpy, pose_error, xyzrpy_from_matrix
 
 FloatArray = npt.NDArray[np.float64]
@@ -49,6 +49,7 @@ class Frame:
     converged: bool
     ms: float
     error_m: float
+    error_xy_m: float
     error_deg: float
     failed: bool
 
@@ -98,14 +99,17 @@ def localize_sequence(
         t = res.T_map_sensor
         x, y, z, _, _, yaw = xyzrpy_from_matrix(t)
         jump = float(np.linalg.norm(t[:3, 3] - guess[:3, 3]))
-        err_t = err_r = float("nan")
+        err_t = err_r = err_xy = float("nan")
         if truth is not None:
             err_t, err_r = pose_error(t, truth[k])
+            err_xy = float(np.hypot(*(t[:2, 3] - truth[k][:2, 3])))
         failed = res.transformation_probability < rules.min_tp or jump > rules.max_jump_m
         if truth is not None:
             failed = failed or err_t > rules.max_error_m
-        frames.append(Frame(name, k, float(stamps[k]), x, y, z, math.degrees(yaw), res.transformation_probability,
-                            res.nvtl, res.iterations, res.converged, res.elapsed_ms, err_t, err_r, failed))  # fmt: skip
+        frames.append(
+            Frame(name, k, float(stamps[k]), x, y, z, math.degrees(yaw), res.transformation_probability, res.nvtl,
+                  res.iterations, res.converged, res.elapsed_ms, err_t, err_xy, err_r, failed)
+        )  # fmt: skip
         prev, cur = cur, t
         if progress is not None:
             progress(k)
@@ -118,6 +122,7 @@ def summarize(frames: Sequence[Frame], wall_s: float) -> dict[str, Any]:
     nvtl = np.array([f.nvtl for f in frames])
     failed = np.array([f.failed for f in frames])
     err = np.array([f.error_m for f in frames])
+    err_xy = np.array([f.error_xy_m for f in frames])
     errd = np.array([f.error_deg for f in frames])
     recoveries = int(np.sum(failed[:-1] & ~failed[1:])) if len(failed) > 1 else 0
     out: dict[str, Any] = {
@@ -133,7 +138,8 @@ def summarize(frames: Sequence[Frame], wall_s: float) -> dict[str, Any]:
     if np.isfinite(err).any():
         out.update({
             "error_m_median": float(np.nanmedian(err)), "error_m_p95": float(np.nanpercentile(err, 95)),
-            "error_m_max": float(np.nanmax(err)), "error_deg_median": float(np.nanmedian(errd)),
+            "error_m_max": float(np.nanmax(err)), "error_xy_m_median": float(np.nanmedian(err_xy)),
+            "error_xy_m_p95": float(np.nanpercentile(err_xy, 95)), "error_deg_median": float(np.nanmedian(errd)),
             "error_deg_p95": float(np.nanpercentile(errd, 95)),
         })  # fmt: skip
     return out
@@ -207,9 +213,9 @@ def evaluate(
         raise ParameterError(f"map names must differ, got {', '.join(labels)}")
     frames: dict[str, list[Frame]] = {}
     summary: list[dict[str, Any]] = []
+    prepared = [prepare_scan(s.astype(np.float64), cfg) for s in raw]  # the same for every map
     for name, path in zip(labels, maps, strict=True):
         matcher = NdtMatcher(read_pcd(Path(path)).points, cfg)
-        prepared = [matcher.prepare_scan(s.astype(np.float64)) for s in raw]
         t0 = time.perf_counter()
         n = len(prepared)
         cb = (lambda k, name=name, n=n: progress(name, k + 1, n)) if progress is not None else None
@@ -251,8 +257,8 @@ def summary_table(summary: Sequence[dict[str, Any]]) -> str:
     head = "| map | frames | TP mean | TP min | NVTL mean | failures | recoveries |"
     sep = "|---|---|---|---|---|---|---|"
     if has_err:
-        head += " error median (cm) | error p95 (cm) | error max (cm) | rotation p95 (deg) |"
-        sep += "---|---|---|---|"
+        head += " error median (cm) | error p95 (cm) | error max (cm) | horizontal median (cm) | rotation p95 (deg) |"
+        sep += "---|---|---|---|---|"
     head += " frames/s |"
     sep += "---|"
     lines = [head, sep]
@@ -263,7 +269,8 @@ def summary_table(summary: Sequence[dict[str, Any]]) -> str:
             nan = float("nan")
             med, p95 = s.get("error_m_median", nan) * 100, s.get("error_m_p95", nan) * 100
             worst, rot = s.get("error_m_max", nan) * 100, s.get("error_deg_p95", nan)
-            row += f" {med:.1f} | {p95:.1f} | {worst:.1f} | {rot:.2f} |"
+            xy = s.get("error_xy_m_median", nan) * 100
+            row += f" {med:.1f} | {p95:.1f} | {worst:.1f} | {xy:.1f} | {rot:.2f} |"
         row += f" {s['frames_per_s']:.0f} |"
         lines.append(row)
     return "\n".join(lines) + "\n"

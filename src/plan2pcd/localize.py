@@ -111,6 +111,27 @@ class NdtResult:
         }  # fmt: skip
 
 
+def prepare_scan(scan_points: npt.ArrayLike, config: NdtConfig) -> FloatArray:
+    """A scan as NDT uses it: range limits (from the sensor origin), then the voxel grid filter."""
+    pts = check_points(scan_points, "the scan")
+    cfg = config
+    if cfg.min_range_m is not None or cfg.max_range_m is not None:
+        r = np.linalg.norm(pts, axis=1)
+        keep = np.ones(len(pts), dtype=bool)
+        if cfg.min_range_m is not None:
+            keep &= r >= cfg.min_range_m
+        if cfg.max_range_m is not None:
+            keep &= r <= cfg.max_range_m
+        pts = pts[keep]
+        if len(pts) == 0:
+            raise ParameterError(
+                f"no scan point lies between the range limits {cfg.min_range_m} and {cfg.max_range_m} m"
+            )
+    if cfg.leaf_m > 0:
+        pts = voxel_filter(pts, cfg.leaf_m)
+    return pts.astype(np.float32).astype(np.float64)
+
+
 def _matrix_from_p(p: Vector6) -> FloatArray:
     # PCL's convertTransform: Translation * AngleAxis(x) * AngleAxis(y) * AngleAxis(z).
     t = np.eye(4)
@@ -145,23 +166,7 @@ class NdtMatcher:
 
     def prepare_scan(self, scan_points: npt.ArrayLike) -> FloatArray:
         """The scan as NDT uses it: range limits (from the sensor origin), then the voxel grid filter."""
-        pts = check_points(scan_points, "the scan")
-        cfg = self.config
-        if cfg.min_range_m is not None or cfg.max_range_m is not None:
-            r = np.linalg.norm(pts, axis=1)
-            keep = np.ones(len(pts), dtype=bool)
-            if cfg.min_range_m is not None:
-                keep &= r >= cfg.min_range_m
-            if cfg.max_range_m is not None:
-                keep &= r <= cfg.max_range_m
-            pts = pts[keep]
-            if len(pts) == 0:
-                raise ParameterError(
-                    f"no scan point lies between the range limits {cfg.min_range_m} and {cfg.max_range_m} m"
-                )
-        if cfg.leaf_m > 0:
-            pts = voxel_filter(pts, cfg.leaf_m)
-        return pts.astype(np.float32).astype(np.float64)
+        return prepare_scan(scan_points, self.config)
 
     def score(self, scan_points: npt.ArrayLike, T_map_sensor: npt.ArrayLike, prepared: bool = False) -> Scores:
         """TP and NVTL of the scan at a pose (the scan is filtered first unless ``prepared``)."""
