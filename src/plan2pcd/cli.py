@@ -673,6 +673,41 @@ def experiment_paper(
     typer.echo(f"{res.seconds:.0f} s; results in {res.out_dir}: summary.md, summary.json, fig12_*.png, maps/")
 
 
+@app.command("recommend-gap")
+def recommend_gap_cmd(
+    drawing: Annotated[Path | None, typer.Argument(help="The drawing (or --recipe).")] = None,
+    recipe: Annotated[Path | None, typer.Option(help="A build recipe (the map.yaml beside a map).")] = None,
+    metres_per_pixel: Annotated[float | None, typer.Option(help="Scale: metres per pixel.")] = None,
+    dpi: Annotated[float | None, typer.Option(help="Scale: scan resolution, with --drawing-scale.")] = None,
+    drawing_scale: Annotated[float | None, typer.Option(help="Scale: N of a 1:N drawing, with --dpi.")] = None,
+    walls: Annotated[WallMode | None, typer.Option(help="Wall mode of the maps to compare.")] = None,
+    scene: Annotated[Path | None, typer.Option(help="The true building (scene YAML) [default: the drawing's].")] = None,
+    gaps: Annotated[str, typer.Option(help="Candidate gaps, metres.")] = "0.5,0.4,0.3,0.2,0.1",
+    seed: Annotated[int, typer.Option(help="Seed of the simulated scans.")] = 0,
+) -> None:
+    """Simulate scans in the drawing's building and report the gap that localizes best, with the table."""
+    from plan2pcd.recipe import BuildRecipe, load_recipe
+    from plan2pcd.recommend import recommend_gap
+    from plan2pcd.sim import load_scene
+
+    if recipe is not None:
+        the_recipe = load_recipe(recipe)
+        if walls is not None:
+            the_recipe = the_recipe.model_copy(
+                update={"sampling": the_recipe.sampling.model_copy(update={"walls": walls})}
+            )
+    elif drawing is not None:
+        opts = {k: v for k, v in {"metres_per_pixel": metres_per_pixel, "dpi": dpi, "drawing_scale": drawing_scale,
+                                  "walls": walls}.items() if v is not None}  # fmt: skip
+        the_recipe = BuildRecipe.create(drawing, **opts)
+    else:
+        raise ParameterError("expected a DRAWING (or --recipe map.yaml), got neither")
+    cand = tuple(_floats(gaps, len(gaps.split(",")), "--gaps as G1,G2,... metres"))
+    rec = recommend_gap(the_recipe, load_scene(scene) if scene else None, cand, seed=seed)
+    typer.echo(rec.table())
+    typer.echo(f"recommended gap: {rec.gap_m:g} m (by median pose error over {rec.scans} simulated VLP-16 scans)")
+
+
 @app.command()
 def sample(
     folder: Annotated[Path, typer.Argument(help="Folder to write the sample into (created if missing).")],

@@ -68,8 +68,8 @@ class PaperResult:
     seconds: float
 
 
-def build_maps(out: Path, scene: Any, lidar_map: FloatArray, progress: Callable[[str], None] | None = None
-               ) -> dict[str, FloatArray]:  # fmt: skip
+def build_maps(out: Path, scene: Any, lidar_map: FloatArray, progress: Callable[[str], None] | None = None,
+               gaps: tuple[float, ...] = GAPS) -> dict[str, FloatArray]:  # fmt: skip
     """The maps of Table 1 and the wall-mode comparison, written as PCD files into ``out``."""
     from plan2pcd.build import build_map
     from plan2pcd.merge import merge_points
@@ -95,15 +95,16 @@ def build_maps(out: Path, scene: Any, lidar_map: FloatArray, progress: Callable[
         maps[name] = pts
         write_pcd(out / f"{name}.pcd", pts, force=True)
 
-    for g in GAPS:
+    for g in gaps:
         add(f"NonStairway{g:g}", build_map(recipe(g)).points)
     for g in (0.4, 0.025):
-        add(f"Stairway{g:g}", merge_points(maps[f"NonStairway{g:g}"], tablet, g).points)
+        if g in gaps:
+            add(f"Stairway{g:g}", merge_points(maps[f"NonStairway{g:g}"], tablet, g).points)
     rdm = build_map(recipe(0.4, jitter=JITTER_M)).points
     add("rdm_NonStairway0.4", rdm)
     add("rdm_Stairway0.4", merge_points(rdm, tablet, 0.4).points)
     add("LiDARmap", lidar_map)
-    add("fill0.2", maps["NonStairway0.2"])
+    add("fill0.2", maps["NonStairway0.2"] if "NonStairway0.2" in maps else build_map(recipe(0.2)).points)
     add("outline_floor0.2", build_map(recipe(0.2, WallMode.OUTLINE, floor=True)).points)
     add("survey0.2", build_map(recipe(0.2, WallMode.SURVEY)).points)
     return maps
@@ -116,6 +117,7 @@ def paper_experiment(
     dwell_s: float = 10.0,
     speed_m_s: float = 1.0,
     seed: int = 0,
+    gaps: tuple[float, ...] = GAPS,
     config: NdtConfig | None = None,
     rules: FailureRules = FailureRules(),
     progress: Callable[[str], None] | None = None,
@@ -167,5 +169,7 @@ def paper_experiment(
            "speed_m_s": speed_m_s, "seed": seed, "jitter_m": JITTER_M}  # fmt: skip
     write_atomic(out / "summary.json", json.dumps(doc, indent=2).encode(), force=True)
     for panel, names in PANELS.items():
-        plot_results({n: first[n] for n in names}, out, None, prefix=f"fig12_{panel}_")
+        shown = {n: first[n] for n in names if n in first}
+        if shown:
+            plot_results(shown, out, None, prefix=f"fig12_{panel}_")
     return PaperResult(summary, per_rep, out, time.perf_counter() - t_start)
