@@ -152,3 +152,37 @@ def test_survey_map_holds_what_a_lidar_sees(tmp_path: Path) -> None:
     inside_room = (p[:, 0] > 0.2) & (p[:, 0] < 9.8) & (p[:, 1] > 0.2) & (p[:, 1] < 7.8)
     assert floor[inside_room].sum() > 0.5 * (9.6 * 7.6 / 0.2**2)  # the floor is there, at the gap's density
     assert (p[:, 0] > 0.0).all() and (p[:, 0] < 10.0).all()  # a closed room: nothing outside it
+
+
+@pytest.mark.parametrize("kind", ["ros1", "sqlite3"])
+def test_reads_ros1_and_sqlite3_bags(tmp_path: Path, kind: str) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    from plan2pcd.bags import read_scans
+
+    pts = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [np.nan, 0.0, 0.0]], dtype=np.float32)
+    store = get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
+    pc2, pf = store.types["sensor_msgs/msg/PointCloud2"], store.types["sensor_msgs/msg/PointField"]
+    header_t, time_t = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    fields = [pf(name=n, offset=4 * k, datatype=7, count=1) for k, n in enumerate("xyz")]
+    header = (header_t(seq=0, stamp=time_t(sec=5, nanosec=500_000_000), frame_id="velodyne") if kind == "ros1"
+              else header_t(stamp=time_t(sec=5, nanosec=500_000_000), frame_id="velodyne"))  # fmt: skip
+    msg = pc2(header=header, height=1, width=3, fields=fields, is_bigendian=False, point_step=12, row_step=36,
+              data=np.frombuffer(pts.tobytes(), dtype=np.uint8), is_dense=False)  # fmt: skip
+    if kind == "ros1":
+        from rosbags.rosbag1 import Writer
+
+        path = tmp_path / "scans.bag"
+        with Writer(path) as w:
+            conn = w.add_connection("/velodyne_points", pc2.__msgtype__, typestore=store)
+            w.write(conn, 5_500_000_000, store.serialize_ros1(msg, pc2.__msgtype__))
+    else:
+        from rosbags.rosbag2 import Writer
+
+        path = tmp_path / "bag"
+        with Writer(path, version=8) as w:
+            conn = w.add_connection("/velodyne_points", pc2.__msgtype__, typestore=store)
+            w.write(conn, 5_500_000_000, store.serialize_cdr(msg, pc2.__msgtype__))
+    ((stamp, got),) = list(read_scans(path))
+    assert stamp == pytest.approx(5.5)
+    np.testing.assert_array_equal(got, pts[:2].astype(np.float64))  # the NaN point dropped
