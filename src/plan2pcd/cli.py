@@ -102,6 +102,13 @@ def build(
         bool, typer.Option("--quiet", "-q", help="No progress and no summary.", rich_help_panel=OUT)
     ] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.", rich_help_panel=OUT)] = False,
+    bundle: Annotated[
+        Path | None,
+        typer.Option(help="Write a site folder: Autoware map (tiles), Nav2 map, recipe, preview.", rich_help_panel=OUT),
+    ] = None,
+    tile_size: Annotated[
+        float, typer.Option(help="--bundle: Autoware tile side, whole metres.", rich_help_panel=OUT)
+    ] = 20.0,
     metres_per_pixel: Annotated[
         float | None, typer.Option(help="Scale: metres per pixel.", rich_help_panel=SCALE)
     ] = None,
@@ -307,6 +314,14 @@ def build(
             seen.append(name)
             bar.update(task, description=name)
 
+        if bundle is not None:
+            from plan2pcd.export import build_bundle
+
+            build_bundle(the_recipe, bundle, tile_size_m=tile_size, force=force, progress=on_step)
+            bar.stop()
+            if not quiet:
+                typer.echo(f"site folder written: {bundle} (autoware/, nav2/, plan2pcd/, README.md)")
+            return
         result = build_map(the_recipe, output, force=force, preview=preview, progress=on_step)
     if json_out:
         typer.echo(json.dumps(result.report, indent=2))
@@ -706,6 +721,46 @@ def recommend_gap_cmd(
     rec = recommend_gap(the_recipe, load_scene(scene) if scene else None, cand, seed=seed)
     typer.echo(rec.table())
     typer.echo(f"recommended gap: {rec.gap_m:g} m (by median pose error over {rec.scans} simulated VLP-16 scans)")
+
+
+@app.command()
+def export(
+    map_pcd: Annotated[Path, typer.Argument(metavar="MAP", help="The map, a PCD file.")],
+    autoware: Annotated[Path | None, typer.Option(help="Write an Autoware map folder here.")] = None,
+    tile_size: Annotated[float, typer.Option(help="Autoware tiles: side in whole metres.")] = 20.0,
+    single: Annotated[bool, typer.Option("--single", help="Autoware: one pointcloud_map.pcd, no tiles.")] = False,
+    downsample: Annotated[
+        float | None, typer.Option(help="Autoware: also a downsampled map at this voxel (m).")
+    ] = None,
+    nav2: Annotated[
+        Path | None, typer.Option(help="Write Nav2's map.pgm and map.yaml here (needs the recipe).")
+    ] = None,
+    nav2_resolution: Annotated[float, typer.Option(help="Nav2 map resolution, metres per cell.")] = 0.05,
+    ply: Annotated[Path | None, typer.Option(help="Write the map as PLY (CloudCompare and other viewers).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Replace existing outputs.")] = False,
+) -> None:
+    """Export a map for Autoware (one file or tiles with metadata), Nav2 (PGM + YAML) or viewers (PLY)."""
+    from plan2pcd.build import recipe_path_for
+    from plan2pcd.export import export_autoware, export_nav2, export_ply
+    from plan2pcd.pcd import read_pcd
+    from plan2pcd.recipe import load_recipe
+
+    if autoware is None and nav2 is None and ply is None:
+        raise ParameterError("expected --autoware DIR, --nav2 DIR or --ply FILE (or several)")
+    cloud = read_pcd(map_pcd)
+    if autoware is not None:
+        rep = export_autoware(cloud.points, autoware, tile_size_m=None if single else tile_size,
+                              downsample_m=downsample, force=force)  # fmt: skip
+        what = f"{len(rep.tiles)} tiles" if rep.tiles else "pointcloud_map.pcd"
+        typer.echo(f"Autoware map: {autoware} ({what}, {rep.points:,} points)")
+    if nav2 is not None:
+        rpath = recipe_path_for(map_pcd)
+        if not rpath.is_file():
+            raise ParameterError(f"a Nav2 map is made from the drawing: expected the recipe {rpath} beside the map")
+        typer.echo(f"Nav2 map: {export_nav2(load_recipe(rpath), nav2, resolution_m=nav2_resolution, force=force)}")
+    if ply is not None:
+        export_ply(cloud.points, ply, force=force)
+        typer.echo(f"PLY: {ply}")
 
 
 @app.command()

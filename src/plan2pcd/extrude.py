@@ -44,7 +44,9 @@ def interior_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDA
     if close_cells > 1:
         k = close_cells | 1  # odd, so the closing has a centre and does not shift the walls
         kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-        closed = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, kernel)
+        # Free space around the grid, so that walls near its edge are not closed against the edge.
+        wide = cv2.copyMakeBorder(occ, k, k, k, k, cv2.BORDER_CONSTANT, value=0)
+        closed = cv2.morphologyEx(wide, cv2.MORPH_CLOSE, kernel)[k:-k, k:-k]
     else:
         closed = occ
     padded = cv2.copyMakeBorder(closed, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
