@@ -291,19 +291,30 @@ class Raycaster:
         n = len(d)
         lo, hi = np.float32(self.lidar.min_range_m), np.float32(self.lidar.max_range_m)
         sigma = np.float32(self.lidar.range_noise_m)
-        for start in range(0, len(poses), batch):
-            chunk = poses[start : start + batch]
+
+        def cast(chunk: Sequence[FloatArray]) -> npt.NDArray[np.float32]:
             rays = np.empty((len(chunk), n, 6), dtype=np.float32)
             for k, t in enumerate(chunk):
                 rays[k, :, :3] = t[:3, 3]
                 rays[k, :, 3:] = d @ t[:3, :3].T.astype(np.float32)
-            cast: Any = self._scene.cast_rays(self._o3c.Tensor(rays.reshape(-1, 6)))  # type: ignore[call-overload]
-            hit = cast["t_hit"].numpy().reshape(len(chunk), n)
-            for k in range(len(chunk)):
-                r = hit[k]
-                idx = np.flatnonzero((r >= lo) & (r <= hi))  # misses are inf
-                rr = r[idx] + rng.standard_normal(len(idx), dtype=np.float32) * sigma
-                yield d[idx] * rr[:, None], self.rings[idx]
+            out: Any = self._scene.cast_rays(self._o3c.Tensor(rays.reshape(-1, 6)))  # type: ignore[call-overload]
+            return np.asarray(out["t_hit"].numpy().reshape(len(chunk), n))
+
+        # The next batch is cast in a worker thread while this one's hits become points.
+        from concurrent.futures import ThreadPoolExecutor
+
+        chunks = [poses[s : s + batch] for s in range(0, len(poses), batch)]
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = pool.submit(cast, chunks[0]) if chunks else None
+            for i in range(len(chunks)):
+                assert pending is not None
+                hit = pending.result()
+                pending = pool.submit(cast, chunks[i + 1]) if i + 1 < len(chunks) else None
+                for k in range(len(hit)):
+                    r = hit[k]
+                    idx = np.flatnonzero((r >= lo) & (r <= hi))  # misses are inf
+                    rr = r[idx] + rng.standard_normal(len(idx), dtype=np.float32) * sigma
+                    yield d[idx] * rr[:, None], self.rings[idx]
 
     def scan(self, T_map_sensor: FloatArray, rng: np.random.Generator) -> FloatArray:
         return np.asarray(next(self.scans([T_map_sensor], rng))[0], dtype=np.float64)
