@@ -151,6 +151,20 @@ def test_entry_points() -> None:
 
     assert out.stdout.strip() == f"plan2pcd {__version__}"
     exe = Path(sys.executable).with_name("plan2pcd")
-    for cmd in ([], ["build"], ["inspect"], ["sample"]):
+    commands = [
+        "build",
+        "inspect",
+        "match",
+        "merge",
+        "update",
+        "diff",
+        "simulate",
+        "evaluate",
+        "recommend-gap",
+        "export",
+        "sample",
+        "experiment",
+    ]
+    for cmd in ([], *([c] for c in commands), ["experiment", "paper"]):
         res = subprocess.run([str(exe), *cmd, "--help"], capture_output=True, text=True)
         assert res.returncode == 0 and "Usage" in res.stdout, cmd

@@ -309,7 +309,7 @@ def merge_scan(
     t_init = check_transform(T_map_scan_init, "the initial pose of the scan")
     cloud = read_pcd(map_path)
     recipe = recipe_of(map_path)
-    gap = gap_m or (recipe.sampling.gap_m if recipe is not None else _spacing(cloud.points))
+    gap = gap_m or (recipe.sampling.gap_m if recipe is not None else median_spacing(cloud.points))
     scan = read_scan(scan_path, units, up, mesh_spacing_m=gap / 2, seed=0)
     if refine:
         placement = register_scan(cloud.points, scan.points, t_init, gap, min_fitness)
@@ -378,7 +378,8 @@ def recipe_of(map_path: Any) -> Any:
     return load_recipe(path)
 
 
-def _spacing(points: FloatArray) -> float:
+def median_spacing(points: FloatArray) -> float:
+    """The median nearest-neighbour distance of a map's points (of a sample of them on large maps)."""
     sample = points[:: max(1, len(points) // 20000)]
     d, _ = cKDTree(points).query(sample, k=2)
     return float(np.median(d[:, 1]))

@@ -335,7 +335,7 @@ def update_map(
 
     from plan2pcd.build import recipe_path_for, recipe_yaml
     from plan2pcd.imageio import file_sha256
-    from plan2pcd.merge import recipe_of, register_scan
+    from plan2pcd.merge import median_spacing, recipe_of, register_scan
     from plan2pcd.outputs import check_writable, write_atomic
     from plan2pcd.pcd import encode_pcd, read_pcd
     from plan2pcd.recipe import MergeStep, UpdateStep
@@ -358,7 +358,7 @@ def update_map(
         poly = region_from_pixels(check_polygon(poly), recipe)
     poly = check_polygon(poly)
     step: UpdateStep | None = None
-    gap = recipe.sampling.gap_m if recipe is not None else _median_spacing(cloud.points)
+    gap = recipe.sampling.gap_m if recipe is not None else median_spacing(cloud.points)
     if action == "remove":
         res = update_points(cloud.points, poly, None)
         step = UpdateStep(action="remove", region_m=_corners(poly))
@@ -438,12 +438,6 @@ def _corners(poly: FloatArray) -> list[tuple[float, float]]:
 
 def _check_overlap(points: FloatArray, poly: FloatArray) -> None:
     update_points(points, poly, None)  # raises when the region lies outside the map
-
-
-def _median_spacing(points: FloatArray) -> float:
-    sample = points[:: max(1, len(points) // 20000)]
-    d, _ = cKDTree(points).query(sample, k=2)
-    return float(np.median(d[:, 1]))
 
 
 def diff_maps(old_path: Any, new_path: Any, tolerance_m: float = 1e-4, preview: Any = None,
