@@ -186,3 +186,20 @@ def test_reads_ros1_and_sqlite3_bags(tmp_path: Path, kind: str) -> None:
     ((stamp, got),) = list(read_scans(path))
     assert stamp == pytest.approx(5.5)
     np.testing.assert_array_equal(got, pts[:2].astype(np.float64))  # the NaN point dropped
+
+
+def test_survey_seeds_choose_the_free_space(tmp_path: Path) -> None:
+    from plan2pcd import build_map
+    from plan2pcd.errors import DrawingError
+
+    from .helpers import draw_walls
+
+    # An open plan: an L of walls that encloses nothing; only a seed tells where to survey.
+    draw_walls(tmp_path / "l.png", (800, 600), [(0, 0, 800, 20), (0, 20, 20, 600)])
+    with pytest.raises(DrawingError, match="no free space"):
+        build_map(tmp_path / "l.png", metres_per_pixel=0.01, walls="survey")
+    res = build_map(tmp_path / "l.png", metres_per_pixel=0.01, walls="survey", survey_seeds_m=[(4.0, 3.0)],
+                    survey_spacing_m=2.0)  # fmt: skip
+    assert res.report["figures"]["survey_poses"] > 4
+    with pytest.raises(DrawingError, match="in a wall"):
+        build_map(tmp_path / "l.png", metres_per_pixel=0.01, walls="survey", survey_seeds_m=[(4.0, 5.9)])

@@ -103,6 +103,7 @@ class Sampling(_Section):
     survey_height_m: Annotated[float, Field(gt=0)] = 1.0  # ... at this height
     survey_clearance_m: Annotated[float, Field(ge=0)] = 0.5  # ... at least this far from walls
     survey_close_m: Annotated[float, Field(ge=0)] = 6.0  # openings up to this wide close the building
+    survey_seeds_m: list[tuple[float, float]] = []  # map points in the free space to survey (else: all inside)
     survey_lidar: str = "vlp16"  # ... with this LiDAR model (vlp16 or a YAML file)
 
 

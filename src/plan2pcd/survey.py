@@ -63,12 +63,29 @@ def wall_model(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[in
 
 
 def survey_poses(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tuple[int, int], spacing_m: float,
-                 clearance_m: float, close_m: float) -> FloatArray:  # fmt: skip
-    """(x, y) of LiDAR poses on a grid in the building's free space, ``clearance_m`` from any wall."""
+                 clearance_m: float, close_m: float,
+                 seeds_m: list[tuple[float, float]] | None = None) -> FloatArray:  # fmt: skip
+    """(x, y) of LiDAR poses on a grid in the building's free space, ``clearance_m`` from any wall. With
+    ``seeds_m`` (map points), the free space is the parts of the drawing's free space that hold a seed
+    (an open plan, or one hall of several); otherwise everything the outside cannot reach."""
     occ8 = (occ > 0).astype(np.uint8)
     cell_m = cell_px * to_map.metres_per_pixel
-    inside = interior_cells(occ8, max(1, round(close_m / cell_m)))
     dist = cv2.distanceTransform((occ8 == 0).astype(np.uint8), cv2.DIST_L2, 5) * cell_m
+    if seeds_m:
+        _, labels = cv2.connectedComponents((occ8 == 0).astype(np.uint8), connectivity=4)
+        uv = to_map.inverse(np.asarray(seeds_m, dtype=np.float64)) - np.asarray(offset, dtype=np.float64)
+        ij = np.floor(uv / cell_px).astype(np.int64)
+        ok = (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < occ8.shape[1]) & (ij[:, 1] < occ8.shape[0])
+        if not ok.all():
+            bad = np.asarray(seeds_m)[~ok][0]
+            raise DrawingError(f"survey seed ({bad[0]:g}, {bad[1]:g}) m lies outside the drawing")
+        hit = labels[ij[:, 1], ij[:, 0]]
+        if (hit == 0).any() or (occ8[ij[:, 1], ij[:, 0]] > 0).any():
+            bad = np.asarray(seeds_m)[(hit == 0) | (occ8[ij[:, 1], ij[:, 0]] > 0)][0]
+            raise DrawingError(f"survey seed ({bad[0]:g}, {bad[1]:g}) m lies in a wall")
+        inside = np.isin(labels, hit)
+    else:
+        inside = interior_cells(occ8, max(1, round(close_m / cell_m)))
     free = inside & (dist >= clearance_m)
     step = max(1, round(spacing_m / cell_m))
     rows, cols = np.nonzero(free)
@@ -88,7 +105,8 @@ def survey_points(
 
     s, e = recipe.sampling, recipe.extrusion
     v, f, occ, cell = wall_model(mask, to_map, offset, e.z_min_m, e.height_m, e.ceiling_m)
-    xy = survey_poses(occ, cell, to_map, offset, s.survey_spacing_m, s.survey_clearance_m, s.survey_close_m)
+    xy = survey_poses(occ, cell, to_map, offset, s.survey_spacing_m, s.survey_clearance_m, s.survey_close_m,
+                      s.survey_seeds_m)  # fmt: skip
     if len(xy) == 0:
         raise DrawingError(
             f"no free space {s.survey_clearance_m:g} m from the walls inside the building to survey from "
