@@ -203,3 +203,15 @@ def test_survey_seeds_choose_the_free_space(tmp_path: Path) -> None:
     assert res.report["figures"]["survey_poses"] > 4
     with pytest.raises(DrawingError, match="in a wall"):
         build_map(tmp_path / "l.png", metres_per_pixel=0.01, walls="survey", survey_seeds_m=[(4.0, 5.9)])
+
+
+def test_a_placed_mesh_is_seen(tmp_path: Path) -> None:
+    import open3d as o3d
+
+    from plan2pcd.sim import PlacedMesh
+
+    o3d.io.write_triangle_mesh(str(tmp_path / "crate.obj"), o3d.geometry.TriangleMesh.create_box(1.0, 1.0, 2.0))
+    scene = ROOM.model_copy(update={"meshes": [PlacedMesh(path=tmp_path / "crate.obj", pose=(7.0, 3.5, 0.0, 0.0))]})
+    rc = Raycaster(scene, Lidar(elevations_deg=[0.0], azimuth_step_deg=90.0, range_noise_m=0.0))
+    pts = rc.scan(matrix_from_xyzrpy(5.0, 4.0, 1.0, 0, 0, 0), np.random.default_rng(0))
+    np.testing.assert_allclose(pts[0], [2.0, 0.0, 0.0], atol=1e-4)  # +x now hits the crate's face at x = 7
