@@ -168,3 +168,13 @@ def test_entry_points() -> None:
     for cmd in ([], *([c] for c in commands), ["experiment", "paper"]):
         res = subprocess.run([str(exe), *cmd, "--help"], capture_output=True, text=True)
         assert res.returncode == 0 and "Usage" in res.stdout, cmd
+
+
+def test_survey_options(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    pytest.importorskip("open3d")
+    draw_walls(tmp_path / "l.png", (800, 600), [(0, 0, 800, 20), (0, 20, 20, 600)])  # an open plan
+    base = ["build", str(tmp_path / "l.png"), "--metres-per-pixel", "0.01", "--walls", "survey", "--json"]
+    code, _, err = run(capsys, *base, "-o", tmp_path / "a.pcd")
+    assert code == 1 and "--survey-seed" in err
+    code, out, _ = run(capsys, *base, "-o", tmp_path / "b.pcd", "--survey-seed", "4,3", "--survey-spacing", "1.5")
+    assert code == 0 and json.loads(out)["figures"]["survey_poses"] > 8

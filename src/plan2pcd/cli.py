@@ -243,6 +243,40 @@ def build(
             rich_help_panel=HEIGHT,
         ),
     ] = None,
+    ceiling: Annotated[
+        float | None, typer.Option(help="--walls survey: a ceiling at this height (m).", rich_help_panel=HEIGHT)
+    ] = None,
+    survey_spacing: Annotated[
+        float | None,
+        typer.Option(
+            help=_help_default(Sampling, "survey_spacing_m", "--walls survey: grid of LiDAR poses (m)."),
+            rich_help_panel=SAMPLING,
+        ),
+    ] = None,
+    survey_height: Annotated[
+        float | None,
+        typer.Option(
+            help=_help_default(Sampling, "survey_height_m", "--walls survey: LiDAR height (m)."),
+            rich_help_panel=SAMPLING,
+        ),
+    ] = None,
+    survey_clearance: Annotated[
+        float | None,
+        typer.Option(
+            help=_help_default(Sampling, "survey_clearance_m", "--walls survey: distance from walls (m)."),
+            rich_help_panel=SAMPLING,
+        ),
+    ] = None,
+    survey_seed: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="--walls survey: X,Y (m), a point of the free space to survey. Repeatable.", rich_help_panel=SAMPLING
+        ),
+    ] = None,
+    survey_lidar: Annotated[
+        str | None,
+        typer.Option(help="--walls survey: vlp16 or a LiDAR YAML [default: vlp16].", rich_help_panel=SAMPLING),
+    ] = None,
     pcd_format: Annotated[
         PcdEncoding | None, typer.Option("--format", help="PCD encoding [default: binary].", rich_help_panel=OUT)
     ] = None,
@@ -283,6 +317,14 @@ def build(
         "z_gap_m": z_gap,
         "floor": floor or None,
         "floor_close_m": floor_close,
+        "ceiling_m": ceiling,
+        "survey_spacing_m": survey_spacing,
+        "survey_height_m": survey_height,
+        "survey_clearance_m": survey_clearance,
+        "survey_seeds_m": [tuple(_floats(p, 2, "--survey-seed as X,Y in metres")) for p in survey_seed]
+        if survey_seed
+        else None,
+        "survey_lidar": survey_lidar,
         "format": pcd_format,
         "intensity": intensity,
     }

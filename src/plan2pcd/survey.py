@@ -110,7 +110,7 @@ def survey_points(
     if len(xy) == 0:
         raise DrawingError(
             f"no free space {s.survey_clearance_m:g} m from the walls inside the building to survey from "
-            "(is the building closed? lower the clearance or the survey spacing)"
+            "(an open plan? give a point of it with --survey-seed X,Y; or lower the clearance or the spacing)"
         )
     lidar = load_lidar(s.survey_lidar).model_copy(update={"range_noise_m": 0.0})
     rc = Raycaster((v, f), lidar)
