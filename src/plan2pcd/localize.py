@@ -27,7 +27,7 @@ from plan2pcd.ndt import (
     voxel_filter,
     voxel_gaussians,
 )
-from plan2pcd.transforms import check_transform, rot_x, rot_y, rot_z
+from plan2pcd.transforms import check_transform
 
 FloatArray = npt.NDArray[np.float64]
 Vector6 = npt.NDArray[np.float64]
@@ -133,11 +133,16 @@ def prepare_scan(scan_points: npt.ArrayLike, config: NdtConfig) -> FloatArray:
 
 
 def _matrix_from_p(p: Vector6) -> FloatArray:
-    # PCL's convertTransform: Translation * AngleAxis(x) * AngleAxis(y) * AngleAxis(z).
-    t = np.eye(4)
-    t[:3, :3] = rot_x(p[3]) @ rot_y(p[4]) @ rot_z(p[5])
-    t[:3, 3] = p[:3]
-    return t
+    # PCL's convertTransform: Translation * AngleAxis(x) * AngleAxis(y) * AngleAxis(z), written out.
+    ca, sa = math.cos(p[3]), math.sin(p[3])
+    cb, sb = math.cos(p[4]), math.sin(p[4])
+    cc, sc = math.cos(p[5]), math.sin(p[5])
+    return np.array([
+        [cb * cc, -cb * sc, sb, p[0]],
+        [ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb, p[1]],
+        [sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb, p[2]],
+        [0.0, 0.0, 0.0, 1.0],
+    ])  # fmt: skip
 
 
 def _p_from_matrix(t: FloatArray) -> Vector6:
@@ -213,8 +218,7 @@ class NdtMatcher:
         iterations, converged, hit_max = 0, False, False
         history: list[float] = []
         while True:
-            # Newton direction for maximisation; lstsq is the SVD pseudo-inverse, as Eigen's JacobiSVD solve.
-            delta = np.linalg.lstsq(hess, -grad, rcond=None)[0]
+            delta = _newton_step(hess, grad)
             norm = float(np.linalg.norm(delta))
             if norm == 0 or not math.isfinite(norm):
                 converged = norm == 0
@@ -307,6 +311,11 @@ class NdtMatcher:
         if step_iterations:
             _, _, hess = self._derivatives(src, x + step_dir * a_t, True)
         return a_t, score, grad, hess, step_dir
+
+
+def _newton_step(hess: FloatArray, grad: Vector6) -> Vector6:
+    """The Newton direction for maximisation, ``-H^-1 g``, by the SVD pseudo-inverse as Eigen's JacobiSVD."""
+    return np.asarray(np.linalg.lstsq(hess, -grad, rcond=None)[0], dtype=np.float64)
 
 
 def _psi(a: float, f_a: float, f_0: float, g_0: float, mu: float) -> float:
