@@ -45,7 +45,8 @@ def test_lidar_map_localizes_to_the_centimetre(run) -> None:
 
 def test_an_offset_map_is_caught_as_failing(run) -> None:
     s = {x["map"]: x for x in run["ev"].summary}
-    assert s["shifted"]["error_m_median"] == pytest.approx(0.7, abs=0.1)
+    # NDT either follows the shifted map (0.7 m off) or loses it (farther): either way, far off and caught.
+    assert s["shifted"]["error_m_median"] > 0.5
     assert s["shifted"]["failures"] > 0.8 * s["shifted"]["frames"]  # all but the first frames, which start right
 
 
