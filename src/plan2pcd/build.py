@@ -213,7 +213,6 @@ def build_map(
             rpath = recipe_path_for(out_path)
             write_atomic(rpath, recipe_yaml(saved_recipe, report, rpath).encode("utf-8"), force)
         result.map_path, result.recipe_path = out_path, rpath
-        report["timings_s"] = timings
     if preview_path is not None:
         from plan2pcd.preview import write_preview
 

@@ -357,6 +357,32 @@ def merge_scan(
     return MergeReport(placement, t_init, outcome, output, out_recipe, recipe is not None, preview)
 
 
+def write_edit_recipe(path: Any, data: bytes, new_recipe: Any, base_map: Any, kind: str, record: dict[str, Any],
+                      step: dict[str, Any], force: bool) -> None:  # fmt: skip
+    """The YAML beside an edited map: the base recipe with the edit added (``new_recipe``), so that the map
+    rebuilds exactly; or, for a base map without a recipe that describes it, a record of the edit."""
+    import hashlib
+    from pathlib import Path
+
+    import yaml
+
+    from plan2pcd.build import recipe_yaml
+    from plan2pcd.imageio import file_sha256
+    from plan2pcd.outputs import write_atomic
+
+    path = Path(path)
+    if new_recipe is not None:
+        rep = {kind: record, "map_sha256": hashlib.sha256(data).hexdigest()}
+        write_atomic(path, recipe_yaml(new_recipe, rep, path).encode("utf-8"), force)
+        return
+    base = Path(base_map)
+    key = {"merge": ("merged_into", "merges"), "update": ("updated_from", "updates")}[kind]
+    doc = {key[0]: {"map": str(base.resolve()), "sha256": file_sha256(base)}, key[1]: [step],
+           "report": {kind: record}}  # fmt: skip
+    text = f"# plan2pcd {kind} record (the base map has no recipe, so this map cannot be rebuilt from it)\n"
+    write_atomic(path, (text + yaml.safe_dump(doc, sort_keys=False)).encode("utf-8"), force)
+
+
 def recipe_of(map_path: Any) -> Any:
     """The recipe beside a map (``MAP.yaml``) if it describes this very file (by its hash), else None."""
     from pathlib import Path

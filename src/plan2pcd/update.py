@@ -79,23 +79,6 @@ def _inside_kernel(points: FloatArray, poly: FloatArray, lo: FloatArray, hi: Flo
     return out
 
 
-@numba.njit(cache=True)
-def _take(points: FloatArray, keep: npt.NDArray[np.bool_], extra: FloatArray) -> FloatArray:
-    # The kept rows, in order, then the extra rows: one copy.
-    k = 0
-    for i in range(points.shape[0]):
-        k += keep[i]
-    out = np.empty((k + extra.shape[0], 3))
-    j = 0
-    for i in range(points.shape[0]):
-        if keep[i]:
-            out[j] = points[i]
-            j += 1
-    for i in range(extra.shape[0]):
-        out[j + i] = extra[i]
-    return out
-
-
 def inside(points: FloatArray, polygon: FloatArray) -> npt.NDArray[np.bool_]:
     """Which points have their (x, y) inside the polygon (even-odd rule)."""
     poly = np.ascontiguousarray(polygon, dtype=np.float64)
@@ -113,6 +96,20 @@ class RegionUpdate:
     kept: int
 
 
+def check_region_overlaps(points: FloatArray, poly: FloatArray) -> None:
+    """A :class:`ParameterError` when the region's bounding box misses the map's."""
+    from plan2pcd.ndt import _bounds
+
+    lo3, hi3 = _bounds(np.ascontiguousarray(points, dtype=np.float64))
+    lo, hi = lo3[:2], hi3[:2]
+    plo, phi = poly.min(axis=0), poly.max(axis=0)
+    if (phi < lo).any() or (plo > hi).any():
+        raise ParameterError(
+            f"the region ({plo[0]:g}..{phi[0]:g}, {plo[1]:g}..{phi[1]:g} m) lies outside the map "
+            f"({lo[0]:.2f}..{hi[0]:.2f}, {lo[1]:.2f}..{hi[1]:.2f} m)"
+        )
+
+
 def update_points(
     map_points: FloatArray, polygon: npt.ArrayLike, new_points: FloatArray | None = None, check_overlap: bool = True
 ) -> RegionUpdate:
@@ -122,21 +119,13 @@ def update_points(
     """
     poly = check_polygon(polygon)
     if check_overlap:
-        from plan2pcd.ndt import _bounds
-
-        lo3, hi3 = _bounds(np.ascontiguousarray(map_points, dtype=np.float64))
-        lo, hi = lo3[:2], hi3[:2]
-        plo, phi = poly.min(axis=0), poly.max(axis=0)
-        if (phi < lo).any() or (plo > hi).any():
-            raise ParameterError(
-                f"the region ({plo[0]:g}..{phi[0]:g}, {plo[1]:g}..{phi[1]:g} m) lies outside the map "
-                f"({lo[0]:.2f}..{hi[0]:.2f}, {lo[1]:.2f}..{hi[1]:.2f} m)"
-            )
+        check_region_overlaps(map_points, poly)
     old_in = inside(map_points, poly)
     add = np.empty((0, 3))
     if new_points is not None and len(new_points):
         add = np.ascontiguousarray(new_points[inside(new_points, poly)], dtype=np.float64)
-    points = _take(np.ascontiguousarray(map_points, dtype=np.float64), ~old_in, add)
+    kept = np.compress(~old_in, map_points, axis=0)  # twice as fast as boolean indexing here
+    points = np.concatenate([kept, add]) if len(add) else kept
     removed = int(old_in.sum())
     return RegionUpdate(points, removed, len(add), len(map_points) - removed)
 
@@ -367,7 +356,7 @@ def update_map(
             raise ParameterError("a drawing update needs the updated drawing (--drawing)")
         step = UpdateStep(action="drawing", region_m=_corners(poly), drawing=Path(drawing).resolve(),
                           drawing_sha256=file_sha256(Path(drawing)))  # fmt: skip
-        _check_overlap(cloud.points, poly)
+        check_region_overlaps(cloud.points, poly)
         pts, fig, step = apply_update(cloud.points, step, recipe)
         res = RegionUpdate(pts, fig["removed"], fig["added"], len(pts) - fig["added"])
     else:
@@ -375,7 +364,7 @@ def update_map(
             raise ParameterError("a scan update needs the scan and its rough pose (--scan, --at)")
         from plan2pcd.scans import read_scan
 
-        _check_overlap(cloud.points, poly)
+        check_region_overlaps(cloud.points, poly)
         sc = read_scan(scan, units, up, mesh_spacing_m=gap / 2)
         t = np.asarray(T_map_scan_init, dtype=np.float64)
         if refine:
@@ -434,10 +423,6 @@ class _RecipeView:
 
 def _corners(poly: FloatArray) -> list[tuple[float, float]]:
     return [(float(x), float(y)) for x, y in poly]
-
-
-def _check_overlap(points: FloatArray, poly: FloatArray) -> None:
-    update_points(points, poly, None)  # raises when the region lies outside the map
 
 
 def diff_maps(old_path: Any, new_path: Any, tolerance_m: float = 1e-4, preview: Any = None,
