@@ -120,6 +120,31 @@ def test_small_eigenvalues_are_raised_and_sparse_voxels_dropped() -> None:
     np.testing.assert_allclose(v.inv_covs[0] @ v.covs[0], np.eye(3), atol=1e-8)
 
 
+def test_voxel_eigen_decomposition_matches_lapack() -> None:
+    from plan2pcd.ndt import _eigh3
+
+    rng = np.random.default_rng(3)
+    rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    flat = np.c_[rng.random((40, 2)), np.zeros(40)]
+    line = rng.random((40, 1)) * np.array([1.0, 2.0, 3.0])
+    cases = [
+        np.cov(rng.random((30, 3)).T),  # general
+        np.cov(flat.T),  # a wall: one eigenvalue zero
+        np.cov(line.T),  # a pole: two eigenvalues zero
+        rot @ np.diag([0.5, 0.5, 2.0]) @ rot.T,  # a repeated eigenvalue, rotated
+        np.diag([3.0, 1.0, 2.0]),  # already diagonal, unsorted
+    ]
+    for c in cases:
+        c = (c + c.T) / 2
+        evals, evecs = np.empty(3), np.empty((3, 3))
+        _eigh3(c, evals, evecs)
+        ref = np.linalg.eigvalsh(c)
+        np.testing.assert_allclose(evals, ref, atol=1e-14 * ref[2])
+        assert (np.diff(evals) >= 0).all()
+        np.testing.assert_allclose(evecs.T @ evecs, np.eye(3), atol=1e-13)
+        np.testing.assert_allclose(evecs @ np.diag(evals) @ evecs.T, c, atol=1e-14 * ref[2])
+
+
 def test_voxel_filter_is_pcl_voxel_grid() -> None:
     pts = np.array([[0.1, 0.1, 0.1], [0.3, 0.3, 0.3], [1.5, 0.2, 0.2], [-0.5, 0.0, 0.0]])
     out = voxel_filter(pts, 1.0)

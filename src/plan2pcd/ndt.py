@@ -217,6 +217,73 @@ def voxel_gaussians(
     )
 
 
+@numba.njit(cache=True, inline="always")
+def _eigh3(c: FloatArray, evals: FloatArray, evecs: FloatArray) -> None:
+    # Eigen decomposition of a symmetric 3 x 3 matrix by cyclic Jacobi rotations, eigenvalues ascending,
+    # eigenvectors in the columns. Written here because numpy's eigh is one LAPACK call per voxel (its
+    # overhead was most of the voxel build); Jacobi is accurate to machine precision for 3 x 3 matrices.
+    a00, a01, a02, a11, a12, a22 = c[0, 0], c[0, 1], c[0, 2], c[1, 1], c[1, 2], c[2, 2]
+    v = evecs
+    for r in range(3):
+        for k in range(3):
+            v[r, k] = 1.0 if r == k else 0.0
+    scale = abs(a00) + abs(a11) + abs(a22)
+    for _ in range(32):
+        off = abs(a01) + abs(a02) + abs(a12)
+        if off <= 1e-30 * scale or off == 0.0:
+            break
+        for pq in range(3):  # rotations in the planes (0, 1), (0, 2), (1, 2)
+            if pq == 0:
+                app, aqq, apq = a00, a11, a01
+            elif pq == 1:
+                app, aqq, apq = a00, a22, a02
+            else:
+                app, aqq, apq = a11, a22, a12
+            if apq == 0.0:
+                continue
+            theta = (aqq - app) / (2.0 * apq)
+            t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+            if theta < 0:
+                t = -t
+            cs = 1.0 / math.sqrt(t * t + 1.0)
+            sn = t * cs
+            p_, q_ = (0, 1) if pq == 0 else ((0, 2) if pq == 1 else (1, 2))
+            # a_pq becomes zero, a_pp and a_qq move by t * a_pq, the entries a_pr and a_qr of the third index
+            # r rotate.
+            if pq == 0:
+                apr, aqr = a02, a12
+            elif pq == 1:
+                apr, aqr = a01, a12
+            else:
+                apr, aqr = a01, a02
+            npr = cs * apr - sn * aqr
+            nqr = sn * apr + cs * aqr
+            app -= t * apq
+            aqq += t * apq
+            if pq == 0:
+                a00, a11, a01, a02, a12 = app, aqq, 0.0, npr, nqr
+            elif pq == 1:
+                a00, a22, a02, a01, a12 = app, aqq, 0.0, npr, nqr
+            else:
+                a11, a22, a12, a01, a02 = app, aqq, 0.0, npr, nqr
+            for k in range(3):
+                vp, vq = v[k, p_], v[k, q_]
+                v[k, p_] = cs * vp - sn * vq
+                v[k, q_] = sn * vp + cs * vq
+    d = (a00, a11, a22)
+    o0, o1, o2 = 0, 1, 2  # sort ascending
+    if d[o0] > d[o1]:
+        o0, o1 = o1, o0
+    if d[o1] > d[o2]:
+        o1, o2 = o2, o1
+    if d[o0] > d[o1]:
+        o0, o1 = o1, o0
+    evals[0], evals[1], evals[2] = d[o0], d[o1], d[o2]
+    for k in range(3):
+        v0, v1, v2 = v[k, o0], v[k, o1], v[k, o2]
+        evecs[k, 0], evecs[k, 1], evecs[k, 2] = v0, v1, v2
+
+
 @numba.njit(cache=True)
 def _finalize_voxels(
     n: FloatArray, sums: FloatArray, outer6: FloatArray, min_ratio: float
@@ -231,6 +298,8 @@ def _finalize_voxels(
     icovs = np.empty((v, 3, 3))
     valid = np.zeros(v, dtype=np.bool_)
     c = np.empty((3, 3))
+    evals = np.empty(3)
+    evecs = np.empty((3, 3))
     idx = ((0, 1, 2), (1, 3, 4), (2, 4, 5))
     for k in range(v):
         for a in range(3):
@@ -238,7 +307,7 @@ def _finalize_voxels(
         for a in range(3):
             for b in range(3):
                 c[a, b] = (outer6[k, idx[a][b]] - sums[k, a] * means[k, b]) / (n[k] - 1.0)
-        evals, evecs = np.linalg.eigh(c)
+        _eigh3(c, evals, evecs)
         if evals[0] < -1e-12 or evals[1] < -1e-12 or evals[2] <= 0:
             continue
         floor = min_ratio * evals[2]
@@ -267,11 +336,16 @@ def _finalize_voxels(
         )
         if not det > 0:
             continue
-        ic = np.array([[i00, i01, i02], [i01, i11, i12], [i02, i12, i22]]) / det
-        if not np.isfinite(ic).all():
+        inv = (i00 / det, i01 / det, i02 / det, i11 / det, i12 / det, i22 / det)
+        finite = True
+        for x in inv:
+            finite &= math.isfinite(x)
+        if not finite:
             continue
         covs[k] = c
-        icovs[k] = ic
+        icovs[k, 0, 0], icovs[k, 0, 1], icovs[k, 0, 2] = inv[0], inv[1], inv[2]
+        icovs[k, 1, 0], icovs[k, 1, 1], icovs[k, 1, 2] = inv[1], inv[3], inv[4]
+        icovs[k, 2, 0], icovs[k, 2, 1], icovs[k, 2, 2] = inv[2], inv[4], inv[5]
         valid[k] = True
     return means, covs, icovs, valid
 
