@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from plan2pcd.errors import InputError, ParameterError
-from plan2pcd.localize import NdtConfig, NdtMatcher, _matrix_from_p, _p_from_matrix
+from plan2pcd.localize import NdtConfig, NdtMatcher, _p_from_matrix
 from plan2pcd.modes import NeighborSearch
-from plan2pcd.ndt import gauss_constants, voxel_filter, voxel_gaussians
+from plan2pcd.ndt import gauss_constants, matrix_from_p, voxel_filter, voxel_gaussians
 from plan2pcd.transforms import matrix_from_xyzrpy, pose_error, transform_points
 
 
@@ -70,6 +70,25 @@ def test_recovers_a_known_transform(scene, search: NeighborSearch) -> None:
     # The covariance is the inverse of minus the Hessian: symmetric, positive definite, millimetres here.
     assert np.allclose(r.covariance, r.covariance.T, atol=1e-12)
     assert np.all(np.linalg.eigvalsh(r.covariance) > 0) and np.sqrt(r.covariance[0, 0]) < 0.01
+
+
+@pytest.mark.parametrize("search", list(NeighborSearch))
+def test_sorted_voxel_lookup_equals_the_dense_table(scene, search: NeighborSearch, monkeypatch) -> None:
+    # Maps over a grid too large for a dense table look voxels up by binary search: the same voxels.
+    import plan2pcd.ndt as ndt
+
+    map_pts, scan, T_true = scene
+    cfg = NdtConfig(leaf_m=0.5, search=search)
+    dense = NdtMatcher(map_pts, cfg)
+    monkeypatch.setattr(ndt, "DENSE_LIMIT", 0)
+    sparse = NdtMatcher(map_pts, cfg)
+    assert dense.voxels.table.size > 0 and sparse.voxels.table.size == 0
+    np.testing.assert_array_equal(dense.voxels.keys, sparse.voxels.keys)
+    T = T_true @ matrix_from_xyzrpy(0.1, -0.1, 0.0, 0.0, 0.0, 0.02)
+    assert dense.score(scan, T) == sparse.score(scan, T)
+    a, b = dense.align(scan, T), sparse.align(scan, T)
+    np.testing.assert_array_equal(a.T_map_sensor, b.T_map_sensor)
+    assert a.iterations == b.iterations and a.transformation_probability == b.transformation_probability
 
 
 def test_gauss_constants_by_hand() -> None:
@@ -153,8 +172,8 @@ def test_voxel_filter_is_pcl_voxel_grid() -> None:
 
 def test_parametrization_round_trip() -> None:
     for p in ([1, 2, 3, 0.1, -0.2, 0.3], [0, 0, 0, 0, 0, 0], [-4, 1, 0, 3.0, 0.5, -2.5]):
-        t = _matrix_from_p(np.array(p, dtype=float))
-        np.testing.assert_allclose(_matrix_from_p(_p_from_matrix(t)), t, atol=1e-12)
+        t = matrix_from_p(np.array(p, dtype=float))
+        np.testing.assert_allclose(matrix_from_p(_p_from_matrix(t)), t, atol=1e-12)
 
 
 def test_deterministic_with_one_or_two_threads(scene) -> None:

@@ -20,10 +20,11 @@ from plan2pcd.modes import NeighborSearch
 from plan2pcd.ndt import (
     _SEARCH_CODE,
     VoxelGaussians,
-    _derivatives_kernel,
-    _scores_kernel,
     check_points,
+    evaluate,
     gauss_constants,
+    matrix_from_p,
+    newton_align,
     voxel_filter,
     voxel_gaussians,
 )
@@ -132,19 +133,6 @@ def prepare_scan(scan_points: npt.ArrayLike, config: NdtConfig) -> FloatArray:
     return pts.astype(np.float32).astype(np.float64)
 
 
-def _matrix_from_p(p: Vector6) -> FloatArray:
-    # PCL's convertTransform: Translation * AngleAxis(x) * AngleAxis(y) * AngleAxis(z), written out.
-    ca, sa = math.cos(p[3]), math.sin(p[3])
-    cb, sb = math.cos(p[4]), math.sin(p[4])
-    cc, sc = math.cos(p[5]), math.sin(p[5])
-    return np.array([
-        [cb * cc, -cb * sc, sb, p[0]],
-        [ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb, p[1]],
-        [sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb, p[2]],
-        [0.0, 0.0, 0.0, 1.0],
-    ])  # fmt: skip
-
-
 def _p_from_matrix(t: FloatArray) -> Vector6:
     # Angles (a, b, c) with R = Rx(a) Ry(b) Rz(c), b in [-pi/2, pi/2].
     r = t[:3, :3]
@@ -166,6 +154,7 @@ class NdtMatcher:
         self.build_ms = (time.perf_counter() - t0) * 1e3
         self.d1, self.d2 = gauss_constants(self.config.resolution_m, self.config.outlier_ratio)
         self._mode = _SEARCH_CODE[NeighborSearch(self.config.search)]
+        self._grid = self.voxels.grid()
 
     # ------------------------------------------------------------------------------------------ public
 
@@ -176,13 +165,8 @@ class NdtMatcher:
     def score(self, scan_points: npt.ArrayLike, T_map_sensor: npt.ArrayLike, prepared: bool = False) -> Scores:
         """TP and NVTL of the scan at a pose (the scan is filtered first unless ``prepared``)."""
         t = check_transform(T_map_sensor, "T_map_sensor")
-        src = np.asarray(scan_points, dtype=np.float64) if prepared else self.prepare_scan(scan_points)
-        v = self.voxels
-        total_c, best_c, found_c = _scores_kernel(
-            src, t, self.d1, self.d2, self._mode, v.resolution, v.keys, v.table, v.origin, v.dims, v.centroids, v.means,
-            v.inv_covs,
-        )  # fmt: skip
-        total, best, found = float(total_c.sum()), float(best_c.sum()), int(found_c.sum())
+        src = np.ascontiguousarray(scan_points, dtype=np.float64) if prepared else self.prepare_scan(scan_points)
+        total, _, _, best, found = evaluate(src, t, np.zeros(6), 0, self.d1, self.d2, self._mode, self._grid)
         n = len(src)
         return Scores(total / n, best / found if found else 0.0, total, n, int(found))
 
@@ -202,176 +186,21 @@ class NdtMatcher:
 
     # ------------------------------------------------------------------------------------------ internals
 
-    def _derivatives(self, src: FloatArray, p: Vector6, want_hessian: bool) -> tuple[float, Vector6, FloatArray]:
-        v = self.voxels
-        score_c, grad_c, hess_c = _derivatives_kernel(
-            src, _matrix_from_p(p), p, self.d1, self.d2, self._mode, want_hessian, v.resolution, v.keys,
-            v.table, v.origin, v.dims, v.centroids, v.means, v.inv_covs,
-        )  # fmt: skip
-        upper = hess_c.sum(axis=0)
-        return float(score_c.sum()), grad_c.sum(axis=0), upper + np.triu(upper, 1).T
-
     def _newton(self, src: FloatArray, t_init: FloatArray) -> dict[str, Any]:
         cfg = self.config
-        p = _p_from_matrix(t_init)
-        score, grad, hess = self._derivatives(src, p, True)
-        iterations, converged, hit_max = 0, False, False
-        history: list[float] = []
-        while True:
-            delta = _newton_step(hess, grad)
-            norm = float(np.linalg.norm(delta))
-            if norm == 0 or not math.isfinite(norm):
-                converged = norm == 0
-                break
-            direction = np.asarray(delta / norm, dtype=np.float64)
-            step, score, grad, hess, direction = self._more_thuente(
-                src, p, direction, norm, cfg.step_size, cfg.trans_epsilon / 2, score, grad, hess
-            )
-            p = p + direction * step
-            iterations += 1
-            history.append(score)
-            if iterations > 1 and abs(step) < cfg.trans_epsilon:
-                converged = True
-                break
-            if iterations >= cfg.max_iterations:
-                hit_max = True
-                break
+        p, score, hess, iterations, converged, hit_max, history = newton_align(
+            src, _p_from_matrix(t_init), self.d1, self.d2, self._mode, self._grid, cfg.step_size,
+            cfg.trans_epsilon, cfg.max_iterations,
+        )  # fmt: skip
         with np.errstate(all="ignore"):
             try:
                 cov = np.linalg.inv(-hess)
             except np.linalg.LinAlgError:
                 cov = np.full((6, 6), np.nan)
-        t = _matrix_from_p(p)
         return {
-            "T": t, "converged": converged, "iterations": iterations, "score": score, "covariance": cov,
-            "hit_max": hit_max, "history": history,
+            "T": matrix_from_p(p), "converged": bool(converged), "iterations": int(iterations), "score": float(score),
+            "covariance": cov, "hit_max": bool(hit_max), "history": [float(h) for h in history],
         }  # fmt: skip
-
-    def _more_thuente(
-        self,
-        src: FloatArray,
-        x: Vector6,
-        step_dir: Vector6,
-        step_init: float,
-        step_max: float,
-        step_min: float,
-        score: float,
-        grad: Vector6,
-        hess: FloatArray,
-    ) -> tuple[float, float, Vector6, FloatArray, Vector6]:
-        """PCL's computeStepLengthMT (More and Thuente 1994), on phi(a) = -score(x + a * step_dir)."""
-        phi_0 = -score
-        d_phi_0 = -float(grad @ step_dir)
-        if d_phi_0 >= 0:
-            if d_phi_0 == 0:
-                return 0.0, score, grad, hess, step_dir
-            d_phi_0 = -d_phi_0
-            step_dir = -step_dir
-        max_step_iterations, mu, nu = 10, 1e-4, 0.9
-        a_l = a_u = 0.0
-        f_l = f_u = _psi(0.0, phi_0, phi_0, d_phi_0, mu)
-        g_l = g_u = _dpsi(d_phi_0, d_phi_0, mu)
-        interval_converged = (step_max - step_min) < 0
-        open_interval = True
-        a_t = max(min(step_init, step_max), step_min)
-        score, grad, hess = self._derivatives(src, x + step_dir * a_t, True)
-        phi_t = -score
-        d_phi_t = -float(grad @ step_dir)
-        psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
-        d_psi_t = _dpsi(d_phi_t, d_phi_0, mu)
-        step_iterations = 0
-        while (
-            not interval_converged and step_iterations < max_step_iterations and (psi_t > 0 or d_phi_t > -nu * d_phi_0)
-        ):
-            if open_interval:
-                a_t = _trial_value(a_l, f_l, g_l, a_u, f_u, g_u, a_t, psi_t, d_psi_t)
-            else:
-                a_t = _trial_value(a_l, f_l, g_l, a_u, f_u, g_u, a_t, phi_t, d_phi_t)
-            a_t = max(min(a_t, step_max), step_min)
-            score, grad, _ = self._derivatives(src, x + step_dir * a_t, False)
-            phi_t = -score
-            d_phi_t = -float(grad @ step_dir)
-            psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
-            d_psi_t = _dpsi(d_phi_t, d_phi_0, mu)
-            if open_interval and psi_t <= 0 and d_psi_t >= 0:
-                open_interval = False
-                f_l += phi_0 - mu * d_phi_0 * a_l
-                g_l += mu * d_phi_0
-                f_u += phi_0 - mu * d_phi_0 * a_u
-                g_u += mu * d_phi_0
-            if open_interval:
-                interval_converged, (a_l, f_l, g_l, a_u, f_u, g_u) = _update_interval(
-                    a_l, f_l, g_l, a_u, f_u, g_u, a_t, psi_t, d_psi_t
-                )
-            else:
-                interval_converged, (a_l, f_l, g_l, a_u, f_u, g_u) = _update_interval(
-                    a_l, f_l, g_l, a_u, f_u, g_u, a_t, phi_t, d_phi_t
-                )
-            step_iterations += 1
-        if step_iterations:
-            _, _, hess = self._derivatives(src, x + step_dir * a_t, True)
-        return a_t, score, grad, hess, step_dir
-
-
-def _newton_step(hess: FloatArray, grad: Vector6) -> Vector6:
-    """The Newton direction for maximisation, ``-H^-1 g``, by the SVD pseudo-inverse as Eigen's JacobiSVD."""
-    return np.asarray(np.linalg.lstsq(hess, -grad, rcond=None)[0], dtype=np.float64)
-
-
-def _psi(a: float, f_a: float, f_0: float, g_0: float, mu: float) -> float:
-    return f_a - f_0 - mu * g_0 * a
-
-
-def _dpsi(g_a: float, g_0: float, mu: float) -> float:
-    return g_a - mu * g_0
-
-
-def _update_interval(
-    a_l: float, f_l: float, g_l: float, a_u: float, f_u: float, g_u: float, a_t: float, f_t: float, g_t: float
-) -> tuple[bool, tuple[float, float, float, float, float, float]]:
-    """PCL's updateIntervalMT: (interval converged, new end points)."""
-    if f_t > f_l:
-        return False, (a_l, f_l, g_l, a_t, f_t, g_t)
-    if g_t * (a_l - a_t) > 0:
-        return False, (a_t, f_t, g_t, a_u, f_u, g_u)
-    if g_t * (a_l - a_t) < 0:
-        return False, (a_t, f_t, g_t, a_l, f_l, g_l)
-    return True, (a_l, f_l, g_l, a_u, f_u, g_u)
-
-
-def _trial_value(
-    a_l: float, f_l: float, g_l: float, a_u: float, f_u: float, g_u: float, a_t: float, f_t: float, g_t: float
-) -> float:
-    """PCL's trialValueSelectionMT (More and Thuente 1994, with Sun and Yuan 2006's interpolants)."""
-    if a_t == a_l and a_t == a_u:
-        return a_t
-    if a_t == a_l:
-        case = 4
-    elif f_t > f_l:
-        case = 1
-    elif g_t * g_l < 0:
-        case = 2
-    elif abs(g_t) <= abs(g_l):
-        case = 3
-    else:
-        case = 4
-    if case == 4:
-        z = 3 * (f_t - f_u) / (a_t - a_u) - g_t - g_u
-        w = math.sqrt(z * z - g_t * g_u)
-        return a_u + (a_t - a_u) * (w - g_u - z) / (g_t - g_u + 2 * w)
-    z = 3 * (f_t - f_l) / (a_t - a_l) - g_t - g_l
-    w = math.sqrt(z * z - g_t * g_l)
-    a_c = a_l + (a_t - a_l) * (w - g_l - z) / (g_t - g_l + 2 * w)
-    if case == 1:
-        a_q = a_l - 0.5 * (a_l - a_t) * g_l / (g_l - (f_l - f_t) / (a_l - a_t))
-        return a_c if abs(a_c - a_l) < abs(a_q - a_l) else 0.5 * (a_q + a_c)
-    a_s = a_l - (a_l - a_t) / (g_l - g_t) * g_l
-    if case == 2:
-        return a_c if abs(a_c - a_t) >= abs(a_s - a_t) else a_s
-    a_next = a_c if abs(a_c - a_t) < abs(a_s - a_t) else a_s
-    if a_t > a_l:
-        return min(a_t + 0.66 * (a_u - a_t), a_next)
-    return max(a_t + 0.66 * (a_u - a_t), a_next)
 
 
 def match_files(

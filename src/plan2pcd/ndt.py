@@ -57,6 +57,11 @@ class VoxelGaussians:
     def __len__(self) -> int:
         return len(self.keys)
 
+    def grid(self) -> tuple:  # type: ignore[type-arg]
+        """The arrays the kernels read, in their order."""
+        return (self.resolution, self.keys, self.table, self.origin, self.dims, self.centroids, self.means,
+                self.inv_covs)  # fmt: skip
+
 
 def check_points(points: npt.ArrayLike, what: str) -> FloatArray:
     """``(N, 3)`` finite float64 points, or an error naming ``what`` and the problem."""
@@ -380,81 +385,19 @@ def gauss_constants(resolution: float, outlier_ratio: float) -> tuple[float, flo
 
 
 # ---------------------------------------------------------------------------------------------- numba kernels
+#
+# The hot loops are written out in one function each: numba keeps array arguments of a helper called in a
+# loop alive with reference counts, which made a neighbour-search helper ten times slower than the same
+# lines written in place.
 
-
-@numba.njit(cache=True, inline="always")
-def _find(
-    keys: npt.NDArray[np.int64],
-    table: npt.NDArray[np.int32],
-    origin: npt.NDArray[np.int64],
-    dims: npt.NDArray[np.int64],
-    ix: int,
-    iy: int,
-    iz: int,
-) -> int:
-    rx, ry, rz = ix - origin[0], iy - origin[1], iz - origin[2]
-    if rx < 0 or ry < 0 or rz < 0 or rx >= dims[0] or ry >= dims[1] or rz >= dims[2]:
-        return -1
-    key = rx + ry * dims[0] + rz * dims[0] * dims[1]
-    if table.size > 0:  # dense: voxel by key, -1 where empty
-        return int(table[key])
-    i = np.searchsorted(keys, key)
-    if i < keys.size and keys[i] == key:
-        return int(i)
-    return -1
-
-
-@numba.njit(cache=True, inline="always")
-def _neighbours(
-    q: npt.NDArray[np.float64],
-    out: npt.NDArray[np.int64],
-    mode: int,
-    inv_res: np.float32,
-    res2: float,
-    keys: npt.NDArray[np.int64],
-    table: npt.NDArray[np.int32],
-    origin: npt.NDArray[np.int64],
-    dims: npt.NDArray[np.int64],
-    centroids: FloatArray,
-) -> int:
-    ix = math.floor(np.float32(q[0]) * inv_res)
-    iy = math.floor(np.float32(q[1]) * inv_res)
-    iz = math.floor(np.float32(q[2]) * inv_res)
-    n = 0
-    if mode == 0:  # centroids within the radius: they can only lie in the 3 x 3 x 3 voxels around the point
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                for dx in range(-1, 2):
-                    v = _find(keys, table, origin, dims, ix + dx, iy + dy, iz + dz)
-                    if v >= 0:
-                        ex = centroids[v, 0] - q[0]
-                        ey = centroids[v, 1] - q[1]
-                        ez = centroids[v, 2] - q[2]
-                        if ex * ex + ey * ey + ez * ez < res2:
-                            out[n] = v
-                            n += 1
-    else:
-        v = _find(keys, table, origin, dims, ix, iy, iz)
-        if v >= 0:
-            out[n] = v
-            n += 1
-        if mode == 1:
-            for k in range(6):
-                d = 1 if k % 2 == 0 else -1
-                a = k // 2
-                v = _find(
-                    keys,
-                    table,
-                    origin,
-                    dims,
-                    ix + (d if a == 0 else 0),
-                    iy + (d if a == 1 else 0),
-                    iz + (d if a == 2 else 0),
-                )
-                if v >= 0:
-                    out[n] = v
-                    n += 1
-    return n
+# The cells around a point's voxel in the order they are visited: its own, the 6 sharing a face (ndt_omp's
+# DIRECT7 looks at these 7), then the other 20 (a centroid within one resolution lies in one of all 27).
+_CELL_OFFSETS = np.array(
+    [(0, 0, 0), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+    + [(dx, dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if abs(dx) + abs(dy) + abs(dz) > 1],
+    dtype=np.int64,
+)
+_CELLS_PER_MODE = (27, 7, 1)  # kdtree (the radius search), direct7, direct1
 
 
 @numba.njit(cache=True)
@@ -498,193 +441,422 @@ def _angle_terms(p: FloatArray, want_hessian: bool) -> tuple[FloatArray, FloatAr
     return j, h
 
 
-@numba.njit(parallel=True, cache=True)
-def _derivatives_kernel(
+@numba.njit(cache=True)
+def _chunk_terms(
     src: FloatArray,
+    start: int,
+    stop: int,
     tf: FloatArray,
-    p: FloatArray,
+    jang: FloatArray,
+    hang: FloatArray,
     d1: float,
     d2: float,
     mode: int,
-    want_hessian: bool,
-    resolution: float,
-    keys: npt.NDArray[np.int64],
-    table: npt.NDArray[np.int32],
-    origin: npt.NDArray[np.int64],
-    dims: npt.NDArray[np.int64],
-    centroids: FloatArray,
-    means: FloatArray,
-    inv_covs: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    # PCL's computeDerivatives. For one point with Jacobian J and second derivatives H_ab, each voxel adds
+    level: int,
+    grid: tuple,  # type: ignore[type-arg]
+    sums: FloatArray,
+    grad: FloatArray,
+    hess: FloatArray,
+) -> None:
+    # PCL's computeDerivatives (level 2: score, gradient and Hessian; level 1: score and gradient) and the
+    # scores alone (level 0). For one point with Jacobian J and second derivatives H_ab, each voxel adds
     #   gradient  e J^T w                       (w = C x, e = d1 d2 exp(-d2/2 x^T C x))
     #   Hessian   e (J^T (C - d2 w w^T) J + w . H_ab)
     # so the voxels' terms are summed first (u = sum e w, M = sum e (C - d2 w w^T)) and J applied once per
-    # point: the same sums as PCL's, in another order. Returns per-chunk sums (upper triangle of the
-    # Hessian), added up by the caller in a fixed order: the same result for any number of threads.
-    jang, hang = _angle_terms(p, want_hessian)
-    n = src.shape[0]
-    nchunks = (n + CHUNK - 1) // CHUNK
-    score_c = np.zeros(nchunks)
-    grad_c = np.zeros((nchunks, 6))
-    hess_c = np.zeros((nchunks, 6, 6))
+    # point: the same sums as PCL's, in another order. Also the best single-voxel score of each point that
+    # found a voxel (for the NVTL). Points start..stop-1 are added to sums (score, NVTL sum, points with a
+    # voxel), grad and hess (its upper triangle), which start at zero.
+    resolution, keys, table, origin, dims, centroids, means, inv_covs = grid
     inv_res = np.float32(1.0) / np.float32(resolution)
     res2 = resolution * resolution
-    for c in numba.prange(nchunks):
-        nb = np.empty(27, dtype=np.int64)
-        q = np.empty(3)
-        w = np.empty(3)
-        u = np.empty(3)
-        mm = np.empty((3, 3))
-        jac = np.zeros((3, 6))  # columns 0..2 are the identity and stay implicit
-        hb = np.zeros((6, 6, 3))  # second derivative blocks (a, b) of the point, nonzero for a, b >= 3
-        mj = np.empty((3, 6))
-        pj = np.empty(8)
-        ph = np.empty(15)
-        score = 0.0
-        g = np.zeros(6)
-        hs = np.zeros((6, 6))
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-            x0, x1, x2 = src[i, 0], src[i, 1], src[i, 2]
-            for r in range(3):
-                q[r] = tf[r, 0] * x0 + tf[r, 1] * x1 + tf[r, 2] * x2 + tf[r, 3]
-            k = _neighbours(q, nb, mode, inv_res, res2, keys, table, origin, dims, centroids)
-            if k == 0:
+    ncells = _CELLS_PER_MODE[mode]
+    dense = table.size > 0
+    ox, oy, oz = origin[0], origin[1], origin[2]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    nxy = nx * ny
+    jac = np.zeros((3, 6))  # columns 0..2 are the identity and stay implicit
+    hb = np.zeros((6, 6, 3))  # second derivative blocks (a, b) of the point, nonzero for a, b >= 3
+    mm = np.empty((3, 3))
+    mj = np.empty((3, 6))
+    pj = np.empty(8)
+    ph = np.empty(15)
+    score = 0.0
+    best_sum = 0.0
+    found = 0
+    for i in range(start, stop):
+        x0, x1, x2 = src[i, 0], src[i, 1], src[i, 2]
+        qx = tf[0, 0] * x0 + tf[0, 1] * x1 + tf[0, 2] * x2 + tf[0, 3]
+        qy = tf[1, 0] * x0 + tf[1, 1] * x1 + tf[1, 2] * x2 + tf[1, 3]
+        qz = tf[2, 0] * x0 + tf[2, 1] * x1 + tf[2, 2] * x2 + tf[2, 3]
+        ix = math.floor(np.float32(qx) * inv_res) - ox
+        iy = math.floor(np.float32(qy) * inv_res) - oy
+        iz = math.floor(np.float32(qz) * inv_res) - oz
+        u0 = u1 = u2 = 0.0
+        m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+        best = 0.0
+        hits = 0
+        used = 0
+        for cell in range(ncells):
+            rx = ix + _CELL_OFFSETS[cell, 0]
+            ry = iy + _CELL_OFFSETS[cell, 1]
+            rz = iz + _CELL_OFFSETS[cell, 2]
+            if rx < 0 or ry < 0 or rz < 0 or rx >= nx or ry >= ny or rz >= nz:
                 continue
-            u[:] = 0.0
-            mm[:] = 0.0
-            used = 0
-            for m in range(k):
-                v = nb[m]
-                ic = inv_covs[v]
-                e0 = q[0] - means[v, 0]
-                e1 = q[1] - means[v, 1]
-                e2_ = q[2] - means[v, 2]
-                for r in range(3):
-                    w[r] = ic[r, 0] * e0 + ic[r, 1] * e1 + ic[r, 2] * e2_
-                quad = e0 * w[0] + e1 * w[1] + e2_ * w[2]
-                ex = math.exp(-d2 * quad / 2.0)
-                e = d2 * ex
-                if e > 1.0 or e < 0.0 or e != e:
+            key = rx + ry * nx + rz * nxy
+            if dense:  # voxel by key, -1 where empty
+                v = np.int64(table[key])
+            else:
+                j = np.searchsorted(keys, key)
+                v = np.int64(j) if j < keys.size and keys[j] == key else np.int64(-1)
+            if v < 0:
+                continue
+            if mode == 0:  # PCL's radius search: the voxel's float centroid within one resolution
+                cx, cy, cz = centroids[v, 0] - qx, centroids[v, 1] - qy, centroids[v, 2] - qz
+                if cx * cx + cy * cy + cz * cz >= res2:
                     continue
-                score += -d1 * ex
-                e *= d1
-                used += 1
-                for r in range(3):
-                    u[r] += e * w[r]
-                if want_hessian:
-                    for r in range(3):
-                        for s in range(r, 3):
-                            mm[r, s] += e * (ic[r, s] - d2 * w[r] * w[s])
-            if used == 0:
+            hits += 1
+            e0, e1, e2 = qx - means[v, 0], qy - means[v, 1], qz - means[v, 2]
+            a00, a01, a02 = inv_covs[v, 0, 0], inv_covs[v, 0, 1], inv_covs[v, 0, 2]
+            a11, a12, a22 = inv_covs[v, 1, 1], inv_covs[v, 1, 2], inv_covs[v, 2, 2]
+            w0 = a00 * e0 + a01 * e1 + a02 * e2
+            w1 = a01 * e0 + a11 * e1 + a12 * e2
+            w2 = a02 * e0 + a12 * e1 + a22 * e2
+            ex = math.exp(-d2 * (e0 * w0 + e1 * w1 + e2 * w2) / 2.0)
+            s = -d1 * ex
+            if s > best:
+                best = s
+            e = d2 * ex
+            if e > 1.0 or e < 0.0 or e != e:  # PCL skips such terms
                 continue
-            for r in range(8):
-                pj[r] = jang[r, 0] * x0 + jang[r, 1] * x1 + jang[r, 2] * x2
-            jac[1, 3] = pj[0]
-            jac[2, 3] = pj[1]
-            jac[0, 4] = pj[2]
-            jac[1, 4] = pj[3]
-            jac[2, 4] = pj[4]
-            jac[0, 5] = pj[5]
-            jac[1, 5] = pj[6]
-            jac[2, 5] = pj[7]
+            score += s
+            used += 1
+            e *= d1
+            u0 += e * w0
+            u1 += e * w1
+            u2 += e * w2
+            if level == 2:
+                m00 += e * (a00 - d2 * w0 * w0)
+                m01 += e * (a01 - d2 * w0 * w1)
+                m02 += e * (a02 - d2 * w0 * w2)
+                m11 += e * (a11 - d2 * w1 * w1)
+                m12 += e * (a12 - d2 * w1 * w2)
+                m22 += e * (a22 - d2 * w2 * w2)
+        if hits:
+            best_sum += best
+            found += 1
+        if used == 0 or level == 0:
+            continue
+        for r in range(8):
+            pj[r] = jang[r, 0] * x0 + jang[r, 1] * x1 + jang[r, 2] * x2
+        jac[1, 3], jac[2, 3] = pj[0], pj[1]
+        jac[0, 4], jac[1, 4], jac[2, 4] = pj[2], pj[3], pj[4]
+        jac[0, 5], jac[1, 5], jac[2, 5] = pj[5], pj[6], pj[7]
+        grad[0] += u0
+        grad[1] += u1
+        grad[2] += u2
+        for col in range(3, 6):
+            grad[col] += jac[0, col] * u0 + jac[1, col] * u1 + jac[2, col] * u2
+        if level < 2:
+            continue
+        for r in range(15):
+            ph[r] = hang[r, 0] * x0 + hang[r, 1] * x1 + hang[r, 2] * x2
+        # a = (0, ph0, ph1), b = (0, ph2, ph3), c = (0, ph4, ph5), d = ph6..8, e = ph9..11, f = ph12..14
+        hb[3, 3, 0], hb[3, 3, 1], hb[3, 3, 2] = 0.0, ph[0], ph[1]
+        hb[3, 4, 0], hb[3, 4, 1], hb[3, 4, 2] = 0.0, ph[2], ph[3]
+        hb[3, 5, 0], hb[3, 5, 1], hb[3, 5, 2] = 0.0, ph[4], ph[5]
+        hb[4, 4, 0], hb[4, 4, 1], hb[4, 4, 2] = ph[6], ph[7], ph[8]
+        hb[4, 5, 0], hb[4, 5, 1], hb[4, 5, 2] = ph[9], ph[10], ph[11]
+        hb[5, 5, 0], hb[5, 5, 1], hb[5, 5, 2] = ph[12], ph[13], ph[14]
+        mm[0, 0], mm[0, 1], mm[0, 2] = m00, m01, m02
+        mm[1, 0], mm[1, 1], mm[1, 2] = m01, m11, m12
+        mm[2, 0], mm[2, 1], mm[2, 2] = m02, m12, m22
+        for col in range(3, 6):  # M J for the rotation columns
             for r in range(3):
-                g[r] += u[r]
-            for col in range(3, 6):
-                g[col] += jac[0, col] * u[0] + jac[1, col] * u[1] + jac[2, col] * u[2]
-            if not want_hessian:
-                continue
-            for r in range(15):
-                ph[r] = hang[r, 0] * x0 + hang[r, 1] * x1 + hang[r, 2] * x2
-            # a = (0, ph0, ph1), b = (0, ph2, ph3), c = (0, ph4, ph5), d = ph6..8, e = ph9..11, f = ph12..14
-            hb[3, 3, 0], hb[3, 3, 1], hb[3, 3, 2] = 0.0, ph[0], ph[1]
-            hb[3, 4, 0], hb[3, 4, 1], hb[3, 4, 2] = 0.0, ph[2], ph[3]
-            hb[3, 5, 0], hb[3, 5, 1], hb[3, 5, 2] = 0.0, ph[4], ph[5]
-            hb[4, 4, 0], hb[4, 4, 1], hb[4, 4, 2] = ph[6], ph[7], ph[8]
-            hb[4, 5, 0], hb[4, 5, 1], hb[4, 5, 2] = ph[9], ph[10], ph[11]
-            hb[5, 5, 0], hb[5, 5, 1], hb[5, 5, 2] = ph[12], ph[13], ph[14]
-            mm[1, 0] = mm[0, 1]
-            mm[2, 0] = mm[0, 2]
-            mm[2, 1] = mm[1, 2]
-            for col in range(3, 6):  # M J for the rotation columns
-                for r in range(3):
-                    mj[r, col] = mm[r, 0] * jac[0, col] + mm[r, 1] * jac[1, col] + mm[r, 2] * jac[2, col]
-            for a in range(3):
-                for b in range(a, 3):
-                    hs[a, b] += mm[a, b]
-                for b in range(3, 6):
-                    hs[a, b] += mj[a, b]
-            for a in range(3, 6):
-                for b in range(a, 6):
-                    hs[a, b] += (
-                        jac[0, a] * mj[0, b]
-                        + jac[1, a] * mj[1, b]
-                        + jac[2, a] * mj[2, b]
-                        + u[0] * hb[a, b, 0]
-                        + u[1] * hb[a, b, 1]
-                        + u[2] * hb[a, b, 2]
-                    )
-        score_c[c] = score
-        grad_c[c] = g
-        hess_c[c] = hs
-    return score_c, grad_c, hess_c
+                mj[r, col] = mm[r, 0] * jac[0, col] + mm[r, 1] * jac[1, col] + mm[r, 2] * jac[2, col]
+        for a in range(3):
+            for b in range(a, 3):
+                hess[a, b] += mm[a, b]
+            for b in range(3, 6):
+                hess[a, b] += mj[a, b]
+        for a in range(3, 6):
+            for b in range(a, 6):
+                hess[a, b] += (
+                    jac[0, a] * mj[0, b]
+                    + jac[1, a] * mj[1, b]
+                    + jac[2, a] * mj[2, b]
+                    + u0 * hb[a, b, 0]
+                    + u1 * hb[a, b, 1]
+                    + u2 * hb[a, b, 2]
+                )
+    sums[0] = score
+    sums[1] = best_sum
+    sums[2] = found
 
 
 @numba.njit(parallel=True, cache=True)
-def _scores_kernel(
+def _ndt_kernel(
     src: FloatArray,
     tf: FloatArray,
+    jang: FloatArray,
+    hang: FloatArray,
     d1: float,
     d2: float,
     mode: int,
-    resolution: float,
-    keys: npt.NDArray[np.int64],
-    table: npt.NDArray[np.int32],
-    origin: npt.NDArray[np.int64],
-    dims: npt.NDArray[np.int64],
-    centroids: FloatArray,
-    means: FloatArray,
-    inv_covs: FloatArray,
-) -> tuple[FloatArray, FloatArray, npt.NDArray[np.int64]]:
+    level: int,
+    grid: tuple,  # type: ignore[type-arg]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    # Per-chunk sums of _chunk_terms, chunks in parallel; the caller adds them up in a fixed order, so the
+    # result is the same for any number of threads. (The loop body is a single call: numba compiles a
+    # parallel loop again inside every function that calls it, which took tens of seconds for a large body.)
     n = src.shape[0]
     nchunks = (n + CHUNK - 1) // CHUNK
-    total_c = np.zeros(nchunks)
-    best_c = np.zeros(nchunks)
-    found_c = np.zeros(nchunks, dtype=np.int64)
-    inv_res = np.float32(1.0) / np.float32(resolution)
-    res2 = resolution * resolution
+    sums_c = np.zeros((nchunks, 3))
+    grad_c = np.zeros((nchunks, 6))
+    hess_c = np.zeros((nchunks, 6, 6))
     for c in numba.prange(nchunks):
-        nb = np.empty(27, dtype=np.int64)
-        q = np.empty(3)
-        total = 0.0
-        best_sum = 0.0
-        found = 0
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-            for r in range(3):
-                q[r] = tf[r, 0] * src[i, 0] + tf[r, 1] * src[i, 1] + tf[r, 2] * src[i, 2] + tf[r, 3]
-            k = _neighbours(q, nb, mode, inv_res, res2, keys, table, origin, dims, centroids)
-            best = 0.0
-            for m in range(k):
-                v = nb[m]
-                ic = inv_covs[v]
-                x0, x1, x2 = q[0] - means[v, 0], q[1] - means[v, 1], q[2] - means[v, 2]
-                quad = (
-                    x0 * (ic[0, 0] * x0 + ic[0, 1] * x1 + ic[0, 2] * x2)
-                    + x1 * (ic[1, 0] * x0 + ic[1, 1] * x1 + ic[1, 2] * x2)
-                    + x2 * (ic[2, 0] * x0 + ic[2, 1] * x1 + ic[2, 2] * x2)
-                )
-                e = math.exp(-d2 * quad / 2.0)
-                s = -d1 * e
-                if s > best:
-                    best = s
-                e2 = d2 * e
-                if e2 > 1.0 or e2 < 0.0 or e2 != e2:  # PCL skips such terms in its score
-                    continue
-                total += s
-            if k > 0:
-                best_sum += best
-                found += 1
-        total_c[c] = total
-        best_c[c] = best_sum
-        found_c[c] = found
-    return total_c, best_c, found_c
+        _chunk_terms(
+            src, c * CHUNK, min(n, (c + 1) * CHUNK), tf, jang, hang, d1, d2, mode, level, grid, sums_c[c], grad_c[c],
+            hess_c[c],
+        )  # fmt: skip
+    return sums_c, grad_c, hess_c
+
+
+# ---------------------------------------------------------------------------------------------- the optimiser
+#
+# Newton's method with the More-Thuente line search, as PCL's computeTransformation and computeStepLengthMT,
+# compiled whole: an alignment evaluates the score a hundred times or more, and the Python between the
+# evaluations cost as much as the evaluations.
+
+_RCOND = 6 * np.finfo(np.float64).eps  # Eigen's JacobiSVD threshold for a 6 x 6 system (numpy's default too)
+
+
+@numba.njit(cache=True)
+def matrix_from_p(p: FloatArray) -> FloatArray:
+    """PCL's convertTransform of (x, y, z, roll, pitch, yaw): Translation * AngleAxis(x) * AngleAxis(y) *
+    AngleAxis(z), written out."""
+    ca, sa = math.cos(p[3]), math.sin(p[3])
+    cb, sb = math.cos(p[4]), math.sin(p[4])
+    cc, sc = math.cos(p[5]), math.sin(p[5])
+    t = np.zeros((4, 4))
+    t[0, 0], t[0, 1], t[0, 2], t[0, 3] = cb * cc, -cb * sc, sb, p[0]
+    t[1, 0], t[1, 1], t[1, 2], t[1, 3] = ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb, p[1]
+    t[2, 0], t[2, 1], t[2, 2], t[2, 3] = sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb, p[2]
+    t[3, 3] = 1.0
+    return t
+
+
+@numba.njit(cache=True)
+def evaluate(
+    src: FloatArray,
+    tf: FloatArray,
+    p: FloatArray,
+    level: int,
+    d1: float,
+    d2: float,
+    mode: int,
+    grid: tuple,  # type: ignore[type-arg]
+) -> tuple[float, FloatArray, FloatArray, float, int]:
+    """Score, gradient and Hessian (level 2; level 1 without the Hessian, level 0 the score alone) of the
+    scan at the transform ``tf`` of parameters ``p`` (used from level 1), with the NVTL sum and the number
+    of points that found a voxel."""
+    jang, hang = _angle_terms(p, level == 2)
+    sums_c, grad_c, hess_c = _ndt_kernel(src, tf, jang, hang, d1, d2, mode, level, grid)
+    score, best, found = 0.0, 0.0, 0
+    grad = np.zeros(6)
+    hess = np.zeros((6, 6))
+    for c in range(sums_c.shape[0]):
+        score += sums_c[c, 0]
+        best += sums_c[c, 1]
+        found += int(sums_c[c, 2])
+        for a in range(6):
+            grad[a] += grad_c[c, a]
+            for b in range(a, 6):
+                hess[a, b] += hess_c[c, a, b]
+    for a in range(6):
+        for b in range(a):
+            hess[a, b] = hess[b, a]
+    return score, grad, hess, best, found
+
+
+@numba.njit(cache=True)
+def newton_align(
+    src: FloatArray,
+    p0: FloatArray,
+    d1: float,
+    d2: float,
+    mode: int,
+    grid: tuple,  # type: ignore[type-arg]
+    step_size: float,
+    trans_epsilon: float,
+    max_iterations: int,
+) -> tuple[FloatArray, float, FloatArray, int, bool, bool, FloatArray]:
+    """PCL's computeTransformation from parameters ``p0``: (parameters, score, Hessian, iterations, converged,
+    stopped by max_iterations, score after each iteration). It stops when a step is shorter than
+    ``trans_epsilon`` (never after the first), as ndt_omp and Autoware do."""
+    p = p0.copy()
+    history = np.zeros(max_iterations)
+    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p), p, 2, d1, d2, mode, grid)
+    iterations, converged, hit_max = 0, False, False
+    while True:
+        if not (np.isfinite(grad).all() and np.isfinite(hess).all()):
+            break
+        delta = _newton_step(hess, grad)
+        norm = math.sqrt((delta * delta).sum())
+        if norm == 0 or not math.isfinite(norm):
+            converged = norm == 0
+            break
+        direction = delta / norm
+        step, score, grad, hess, direction = _more_thuente(
+            src, p, direction, norm, step_size, trans_epsilon / 2, score, grad, hess, d1, d2, mode, grid
+        )
+        p = p + direction * step
+        history[iterations] = score
+        iterations += 1
+        if iterations > 1 and abs(step) < trans_epsilon:
+            converged = True
+            break
+        if iterations >= max_iterations:
+            hit_max = True
+            break
+    return p, score, hess, iterations, converged, hit_max, history[:iterations].copy()
+
+
+@numba.njit(cache=True)
+def _newton_step(hess: FloatArray, grad: FloatArray) -> FloatArray:
+    # The Newton direction for maximisation, -H^-1 g, by the SVD pseudo-inverse as Eigen's JacobiSVD solve:
+    # singular values below 6 eps times the largest count as zero.
+    u, sv, vt = np.linalg.svd(hess)
+    coef = u.T @ -grad
+    for k in range(6):
+        coef[k] = coef[k] / sv[k] if sv[k] > _RCOND * sv[0] else 0.0
+    return vt.T @ coef
+
+
+@numba.njit(cache=True)
+def _more_thuente(
+    src: FloatArray,
+    x: FloatArray,
+    step_dir: FloatArray,
+    step_init: float,
+    step_max: float,
+    step_min: float,
+    score: float,
+    grad: FloatArray,
+    hess: FloatArray,
+    d1: float,
+    d2: float,
+    mode: int,
+    grid: tuple,  # type: ignore[type-arg]
+) -> tuple[float, float, FloatArray, FloatArray, FloatArray]:
+    # PCL's computeStepLengthMT (More and Thuente 1994), on phi(a) = -score(x + a * step_dir).
+    phi_0 = -score
+    d_phi_0 = -(grad * step_dir).sum()
+    if d_phi_0 >= 0:
+        if d_phi_0 == 0:
+            return 0.0, score, grad, hess, step_dir
+        d_phi_0 = -d_phi_0
+        step_dir = -step_dir
+    max_step_iterations, mu, nu = 10, 1e-4, 0.9
+    a_l = a_u = 0.0
+    f_l = f_u = _psi(0.0, phi_0, phi_0, d_phi_0, mu)
+    g_l = g_u = _dpsi(d_phi_0, d_phi_0, mu)
+    interval_converged = (step_max - step_min) < 0
+    open_interval = True
+    a_t = max(min(step_init, step_max), step_min)
+    p_t = x + step_dir * a_t
+    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, 2, d1, d2, mode, grid)
+    phi_t = -score
+    d_phi_t = -(grad * step_dir).sum()
+    psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
+    d_psi_t = _dpsi(d_phi_t, d_phi_0, mu)
+    step_iterations = 0
+    while not interval_converged and step_iterations < max_step_iterations and (psi_t > 0 or d_phi_t > -nu * d_phi_0):
+        if open_interval:
+            a_t = _trial_value(a_l, f_l, g_l, a_u, f_u, g_u, a_t, psi_t, d_psi_t)
+        else:
+            a_t = _trial_value(a_l, f_l, g_l, a_u, f_u, g_u, a_t, phi_t, d_phi_t)
+        a_t = max(min(a_t, step_max), step_min)
+        p_t = x + step_dir * a_t
+        score, grad, _, _, _ = evaluate(src, matrix_from_p(p_t), p_t, 1, d1, d2, mode, grid)
+        phi_t = -score
+        d_phi_t = -(grad * step_dir).sum()
+        psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
+        d_psi_t = _dpsi(d_phi_t, d_phi_0, mu)
+        if open_interval and psi_t <= 0 and d_psi_t >= 0:
+            open_interval = False
+            f_l += phi_0 - mu * d_phi_0 * a_l
+            g_l += mu * d_phi_0
+            f_u += phi_0 - mu * d_phi_0 * a_u
+            g_u += mu * d_phi_0
+        if open_interval:
+            interval_converged, a_l, f_l, g_l, a_u, f_u, g_u = _update_interval(
+                a_l, f_l, g_l, a_u, f_u, g_u, a_t, psi_t, d_psi_t
+            )
+        else:
+            interval_converged, a_l, f_l, g_l, a_u, f_u, g_u = _update_interval(
+                a_l, f_l, g_l, a_u, f_u, g_u, a_t, phi_t, d_phi_t
+            )
+        step_iterations += 1
+    if step_iterations:
+        _, _, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, 2, d1, d2, mode, grid)
+    return a_t, score, grad, hess, step_dir
+
+
+@numba.njit(cache=True)
+def _psi(a: float, f_a: float, f_0: float, g_0: float, mu: float) -> float:
+    return f_a - f_0 - mu * g_0 * a
+
+
+@numba.njit(cache=True)
+def _dpsi(g_a: float, g_0: float, mu: float) -> float:
+    return g_a - mu * g_0
+
+
+@numba.njit(cache=True)
+def _update_interval(
+    a_l: float, f_l: float, g_l: float, a_u: float, f_u: float, g_u: float, a_t: float, f_t: float, g_t: float
+) -> tuple[bool, float, float, float, float, float, float]:
+    # PCL's updateIntervalMT: (interval converged, new end points).
+    if f_t > f_l:
+        return False, a_l, f_l, g_l, a_t, f_t, g_t
+    if g_t * (a_l - a_t) > 0:
+        return False, a_t, f_t, g_t, a_u, f_u, g_u
+    if g_t * (a_l - a_t) < 0:
+        return False, a_t, f_t, g_t, a_l, f_l, g_l
+    return True, a_l, f_l, g_l, a_u, f_u, g_u
+
+
+@numba.njit(cache=True)
+def _trial_value(
+    a_l: float, f_l: float, g_l: float, a_u: float, f_u: float, g_u: float, a_t: float, f_t: float, g_t: float
+) -> float:
+    # PCL's trialValueSelectionMT (More and Thuente 1994, with Sun and Yuan 2006's interpolants).
+    if a_t == a_l and a_t == a_u:
+        return a_t
+    if a_t == a_l:
+        case = 4
+    elif f_t > f_l:
+        case = 1
+    elif g_t * g_l < 0:
+        case = 2
+    elif abs(g_t) <= abs(g_l):
+        case = 3
+    else:
+        case = 4
+    if case == 4:
+        z = 3 * (f_t - f_u) / (a_t - a_u) - g_t - g_u
+        w = math.sqrt(z * z - g_t * g_u)
+        return a_u + (a_t - a_u) * (w - g_u - z) / (g_t - g_u + 2 * w)
+    z = 3 * (f_t - f_l) / (a_t - a_l) - g_t - g_l
+    w = math.sqrt(z * z - g_t * g_l)
+    a_c = a_l + (a_t - a_l) * (w - g_l - z) / (g_t - g_l + 2 * w)
+    if case == 1:
+        a_q = a_l - 0.5 * (a_l - a_t) * g_l / (g_l - (f_l - f_t) / (a_l - a_t))
+        return a_c if abs(a_c - a_l) < abs(a_q - a_l) else 0.5 * (a_q + a_c)
+    a_s = a_l - (a_l - a_t) / (g_l - g_t) * g_l
+    if case == 2:
+        return a_c if abs(a_c - a_t) >= abs(a_s - a_t) else a_s
+    a_next = a_c if abs(a_c - a_t) < abs(a_s - a_t) else a_s
+    if a_t > a_l:
+        return min(a_t + 0.66 * (a_u - a_t), a_next)
+    return max(a_t + 0.66 * (a_u - a_t), a_next)
