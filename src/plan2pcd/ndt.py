@@ -106,6 +106,13 @@ def voxel_filter(points: FloatArray, leaf: float) -> FloatArray:
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _cell(x: float, inv: np.float32) -> int:
+    # PCL's voxel index of a coordinate: floor(x * (1 / leaf)) in float. (np.floor: numba's math.floor took
+    # four times as long.)
+    return np.int64(np.floor(np.float32(x) * inv))
+
+
 @numba.njit(cache=True)
 def _bounds(pts: FloatArray) -> tuple[FloatArray, FloatArray]:
     # numpy's min and max over axis 0 of an (N, 3) array take ten times as long.
@@ -137,9 +144,9 @@ def _voxel_sums(
     used = 0
     nx, nxy = dims[0], dims[0] * dims[1]
     for i in range(n):
-        rx = math.floor(np.float32(pts[i, 0]) * inv) - lo[0]
-        ry = math.floor(np.float32(pts[i, 1]) * inv) - lo[1]
-        rz = math.floor(np.float32(pts[i, 2]) * inv) - lo[2]
+        rx = _cell(pts[i, 0], inv) - lo[0]
+        ry = _cell(pts[i, 1], inv) - lo[1]
+        rz = _cell(pts[i, 2], inv) - lo[2]
         key = rx + ry * nx + rz * nxy
         k = slot[key]
         if k < 0:
@@ -488,9 +495,9 @@ def _chunk_terms(
         qx = tf[0, 0] * x0 + tf[0, 1] * x1 + tf[0, 2] * x2 + tf[0, 3]
         qy = tf[1, 0] * x0 + tf[1, 1] * x1 + tf[1, 2] * x2 + tf[1, 3]
         qz = tf[2, 0] * x0 + tf[2, 1] * x1 + tf[2, 2] * x2 + tf[2, 3]
-        ix = math.floor(np.float32(qx) * inv_res) - ox
-        iy = math.floor(np.float32(qy) * inv_res) - oy
-        iz = math.floor(np.float32(qz) * inv_res) - oz
+        ix = _cell(qx, inv_res) - ox
+        iy = _cell(qy, inv_res) - oy
+        iz = _cell(qz, inv_res) - oz
         u0 = u1 = u2 = 0.0
         m00 = m01 = m02 = m11 = m12 = m22 = 0.0
         best = 0.0
