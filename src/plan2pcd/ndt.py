@@ -110,7 +110,7 @@ def voxel_filter(points: FloatArray, leaf: float) -> FloatArray:
 def _cell(x: float, inv: np.float32) -> int:
     # PCL's voxel index of a coordinate: floor(x * (1 / leaf)) in float. (np.floor: numba's math.floor took
     # four times as long.)
-    return np.int64(np.floor(np.float32(x) * inv))
+    return int(np.floor(np.float32(x) * inv))
 
 
 @numba.njit(cache=True)
@@ -634,6 +634,8 @@ def _ndt_kernel(
 # compiled whole: an alignment evaluates the score a hundred times or more, and the Python between the
 # evaluations cost as much as the evaluations.
 
+# Levels of evaluate(), as runtime values: numba compiles a function again for every literal argument.
+_GRADIENT, _HESSIAN = np.int64(1), np.int64(2)
 _RCOND = 6 * np.finfo(np.float64).eps  # Eigen's JacobiSVD threshold for a 6 x 6 system (numpy's default too)
 
 
@@ -702,7 +704,7 @@ def newton_align(
     ``trans_epsilon`` (never after the first), as ndt_omp and Autoware do."""
     p = p0.copy()
     history = np.zeros(max_iterations)
-    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p), p, 2, d1, d2, mode, grid)
+    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p), p, _HESSIAN, d1, d2, mode, grid)
     iterations, converged, hit_max = 0, False, False
     while True:
         if not (np.isfinite(grad).all() and np.isfinite(hess).all()):
@@ -771,7 +773,7 @@ def _more_thuente(
     open_interval = True
     a_t = max(min(step_init, step_max), step_min)
     p_t = x + step_dir * a_t
-    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, 2, d1, d2, mode, grid)
+    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _HESSIAN, d1, d2, mode, grid)
     phi_t = -score
     d_phi_t = -(grad * step_dir).sum()
     psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
@@ -784,7 +786,7 @@ def _more_thuente(
             a_t = _trial_value(a_l, f_l, g_l, a_u, f_u, g_u, a_t, phi_t, d_phi_t)
         a_t = max(min(a_t, step_max), step_min)
         p_t = x + step_dir * a_t
-        score, grad, _, _, _ = evaluate(src, matrix_from_p(p_t), p_t, 1, d1, d2, mode, grid)
+        score, grad, _, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _GRADIENT, d1, d2, mode, grid)
         phi_t = -score
         d_phi_t = -(grad * step_dir).sum()
         psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
@@ -805,7 +807,7 @@ def _more_thuente(
             )
         step_iterations += 1
     if step_iterations:
-        _, _, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, 2, d1, d2, mode, grid)
+        _, _, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _HESSIAN, d1, d2, mode, grid)
     return a_t, score, grad, hess, step_dir
 
 
