@@ -259,3 +259,9 @@ def test_match_command(scene, tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert {"transformation_probability", "nvtl", "iterations", "converged", "elapsed_ms"} <= set(out)
     code = main(["match", str(tmp_path / "map.pcd"), str(tmp_path / "scan.pcd"), "--init", "1,2"])
     assert code == 1 and "expected a pose" in capsys.readouterr().err
+    # An initial pose 500 m off: no scan point meets the map, which is an error, not a converged identity.
+    code = main(["match", str(tmp_path / "map.pcd"), str(tmp_path / "scan.pcd"), "--init", "500,0,0,0,0,0"])
+    err = capsys.readouterr().err
+    assert code == 1 and "comes within 1 m of a voxel" in err and len(err.strip().splitlines()) == 1
+    r = NdtMatcher(map_pts).align(scan, matrix_from_xyzrpy(500, 0, 0, 0, 0, 0))
+    assert not r.converged and r.points_with_voxel == 0 and r.transformation_probability == 0

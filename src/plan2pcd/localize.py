@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from plan2pcd.errors import ParameterError
+from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.modes import NeighborSearch
 from plan2pcd.ndt import (
     _SEARCH_CODE,
@@ -91,6 +91,7 @@ class NdtResult:
     scan_points_used: int
     hit_max_iterations: bool = False
     history: list[float] = field(default_factory=list)  # score after each iteration
+    points_with_voxel: int = 0  # scan points with a map voxel at the result (0: the scan missed the map)
 
     def to_dict(self) -> dict[str, Any]:
         from plan2pcd.transforms import xyzrpy_from_matrix
@@ -109,6 +110,7 @@ class NdtResult:
             "elapsed_ms": self.elapsed_ms,
             "filter_ms": self.filter_ms,
             "scan_points_used": self.scan_points_used,
+            "points_with_voxel": self.points_with_voxel,
         }  # fmt: skip
 
 
@@ -178,10 +180,13 @@ class NdtMatcher:
         t1 = time.perf_counter()
         result = self._newton(src, t_init)
         t2 = time.perf_counter()
+        final = self.score(src, result["T"], prepared=True)
+        # A scan that meets no voxel has a zero gradient: PCL calls that converged; it is not a match.
+        converged = result["converged"] and final.points_with_voxel > 0
         return NdtResult(
-            result["T"], result["converged"], result["iterations"], result["score"] / len(src),
-            self.score(src, result["T"], prepared=True).nvtl, result["score"], result["covariance"],
-            (t2 - t1) * 1e3, (t1 - t0) * 1e3, len(src), result["hit_max"], result["history"],
+            result["T"], converged, result["iterations"], result["score"] / len(src), final.nvtl, result["score"],
+            result["covariance"], (t2 - t1) * 1e3, (t1 - t0) * 1e3, len(src), result["hit_max"], result["history"],
+            final.points_with_voxel,
         )  # fmt: skip
 
     # ------------------------------------------------------------------------------------------ internals
@@ -206,8 +211,15 @@ class NdtMatcher:
 def match_files(
     map_path: str | Path, scan_path: str | Path, T_map_sensor_init: npt.ArrayLike, config: NdtConfig | None = None
 ) -> NdtResult:
-    """Read a map and a scan (PCD files) and align the scan from an initial pose."""
+    """Read a map and a scan (PCD files) and align the scan from an initial pose; an :class:`InputError` when
+    no scan point comes near a map voxel (the initial pose, or the frames, are wrong)."""
     from plan2pcd.pcd import read_pcd
 
     matcher = NdtMatcher(read_pcd(Path(map_path)).points, config)
-    return matcher.align(read_pcd(Path(scan_path)).points, T_map_sensor_init)
+    result = matcher.align(read_pcd(Path(scan_path)).points, T_map_sensor_init)
+    if result.points_with_voxel == 0:
+        raise InputError(
+            f"no point of the scan {scan_path} comes within {matcher.config.resolution_m:g} m of a voxel of the map "
+            f"{map_path} from the initial pose: expected an initial pose near the scan's true one, in the map's frame"
+        )
+    return result
