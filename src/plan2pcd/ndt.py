@@ -393,9 +393,8 @@ def gauss_constants(resolution: float, outlier_ratio: float) -> tuple[float, flo
 
 # ---------------------------------------------------------------------------------------------- numba kernels
 #
-# The hot loops are written out in one function each: numba keeps array arguments of a helper called in a
-# loop alive with reference counts, which made a neighbour-search helper ten times slower than the same
-# lines written in place.
+# The hot loops are written out in one function each: a neighbour-search helper taking the map's arrays,
+# called once per point, ran ten times slower than the same lines written in place.
 
 # The cells around a point's voxel in the order they are visited: its own, the 6 sharing a face (ndt_omp's
 # DIRECT7 looks at these 7), then the other 20 (a centroid within one resolution lies in one of all 27).
