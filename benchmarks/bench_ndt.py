@@ -8,7 +8,8 @@ real-time case: VLP-16 scans (2.0 m leaf) against a 100 x 60 m factory map built
 Cases: the real scan pair (``../shared/data/lidar_scan_pair``), PCL's own tutorial room scans
 (``../shared/data/pcl_room_scans``), and simulated VLP-16 scans against maps made by ``plan2pcd build``.
 Both sides run at a tight epsilon (1e-6) so that both iterate to convergence (PCL 1.13 stops on the squared
-translation of a step, plan2pcd on the parameter step).
+translation of a step, plan2pcd on the parameter step). plan2pcd's runs and PCL's alternate, so that a slow spell
+of the machine falls on both.
 
 Run: ``.venv/bin/python benchmarks/bench_ndt.py [--repeats 5]``. PCL: ``INSTALL_DEPS=1
 ../shared/tools/pcl_ndt_ref/build.sh`` once (binary in /tmp/pcl_ndt_ref_build, or set PCL_NDT_REF).
@@ -122,17 +123,19 @@ def med(xs: list[float]) -> float:
 def compare(name: str, exe: Path | None, target: Path, source: Path, init: np.ndarray, cfg: NdtConfig,
             repeats: int, truth: np.ndarray | None = None) -> None:  # fmt: skip
     map_pts, scan = read_pcd(target).points, read_pcd(source).points
-    builds, aligns, res = [], [], None
+    builds, aligns, d7_aligns, runs = [], [], [], []
     NdtMatcher(map_pts, cfg)  # warm-up: caches and allocator, not timed
+    d7 = NdtMatcher(map_pts, cfg.model_copy(update={"trans_epsilon": EPS, "search": "direct7"}))
+    # plan2pcd's runs and PCL's alternate, so that both meet the same spells of a noisy machine.
     for _ in range(repeats):
         m = NdtMatcher(map_pts, cfg.model_copy(update={"trans_epsilon": EPS}))
         builds.append(m.build_ms)
         res = m.align(scan, init)
         aligns.append(res.elapsed_ms)
-    d7 = NdtMatcher(map_pts, cfg.model_copy(update={"trans_epsilon": EPS, "search": "direct7"}))
-    d7_runs = [d7.align(scan, init) for _ in range(repeats)]
-    d7_aligns, d7_res = [r.elapsed_ms for r in d7_runs], d7_runs[0]
-    assert res is not None
+        d7_res = d7.align(scan, init)
+        d7_aligns.append(d7_res.elapsed_ms)
+        if exe is not None:
+            runs.append(run_pcl(exe, target, source, init, cfg))
     x, y, z, _, _, yaw = xyzrpy_from_matrix(res.T_map_sensor)
     print(f"\n## {name}  ({res.scan_points_used:,} scan points after the {cfg.leaf_m:g} m leaf, "
           f"{len(m.voxels):,} voxels at {cfg.resolution_m:g} m)")  # fmt: skip
@@ -147,7 +150,6 @@ def compare(name: str, exe: Path | None, target: Path, source: Path, init: np.nd
         print(f"  times: build {med(builds):.1f} ms, align {med(aligns):.1f} ms (kdtree), {med(d7_aligns):.1f} ms "
               "(direct7); PCL reference not available")  # fmt: skip
         return
-    runs = [run_pcl(exe, target, source, init, cfg) for _ in range(repeats)]
     p = runs[0]
     t_pcl = np.array(p["transform"], dtype=float).reshape(4, 4)
     dt, dr = pose_error(res.T_map_sensor, t_pcl)
@@ -212,7 +214,8 @@ def main() -> None:
         boxes = wall_boxes(rects, 4.0, (100.0, 60.0))
         map_pts = read_pcd(tmp / "factory100.pcd").points
         matcher = NdtMatcher(map_pts, NdtConfig())
-        ours, theirs, errs, tps = [], [], [], []
+        builds = [NdtMatcher(map_pts, NdtConfig()).build_ms for _ in range(args.repeats)]
+        ours, theirs, theirs_build, errs, tps = [], [], [], [], []
         poses = [(10.0 + 20 * (k % 5) + rng.uniform(-3, 3), (15.0 if k < 10 else 33.0) + rng.uniform(-3, 3))
                  for k in range(args.scans)]  # fmt: skip
         for k, (x, y) in enumerate(poses):
@@ -225,8 +228,10 @@ def main() -> None:
             tps.append(r.transformation_probability)
             if exe is not None and k < 5:
                 write_pcd(tmp / "rt_scan.pcd", scan, force=True)
-                theirs.append(run_pcl(exe, tmp / "factory100.pcd", tmp / "rt_scan.pcd", init,
-                                      NdtConfig().model_copy(update={"trans_epsilon": 0.01}))["align_ms"])  # fmt: skip
+                pcl = run_pcl(exe, tmp / "factory100.pcd", tmp / "rt_scan.pcd", init,
+                              NdtConfig().model_copy(update={"trans_epsilon": 0.01}))  # fmt: skip
+                theirs.append(pcl["align_ms"])
+                theirs_build.append(pcl["set_input_target_ms"])
         print(f"\n## real time: {args.scans} VLP-16 scans on a 100 x 60 m factory map ({len(map_pts):,} points, "
               f"0.2 m gap, {len(matcher.voxels):,} voxels), Autoware defaults (leaf 2.0 m, epsilon 0.01)")  # fmt: skip
         line = f"  plan2pcd align: median {med(ours):.1f} ms, max {max(ours):.1f} ms (target: median <= 20 ms)"
@@ -234,6 +239,11 @@ def main() -> None:
             line += f"; PCL align on 5 of them: median {med(theirs):.1f} ms"
         print(line)
         print(f"  pose error: median {med(errs) * 100:.2f} cm, max {max(errs) * 100:.2f} cm; TP median {med(tps):.3f}")
+        line = f"  voxel Gaussians of this map: plan2pcd {med(builds):.1f} ms"
+        if theirs_build:
+            line += (f", PCL setInputTarget {med(theirs_build):.1f} ms, ratio {med(builds) / med(theirs_build):.2f} "
+                     "(target <= 1.0)")  # fmt: skip
+        print(line)
 
 
 if __name__ == "__main__":

@@ -633,8 +633,8 @@ def _ndt_kernel(
 # compiled whole: an alignment evaluates the score a hundred times or more, and the Python between the
 # evaluations cost as much as the evaluations.
 
-# Levels of evaluate(), as runtime values: numba compiles a function again for every literal argument.
-_GRADIENT, _HESSIAN = np.int64(1), np.int64(2)
+# The Hessian level of evaluate(), as a runtime value: numba compiles a function again for every literal argument.
+_HESSIAN = np.int64(2)
 _RCOND = 6 * np.finfo(np.float64).eps  # Eigen's JacobiSVD threshold for a 6 x 6 system (numpy's default too)
 
 
@@ -785,7 +785,8 @@ def _more_thuente(
             a_t = _trial_value(a_l, f_l, g_l, a_u, f_u, g_u, a_t, phi_t, d_phi_t)
         a_t = max(min(a_t, step_max), step_min)
         p_t = x + step_dir * a_t
-        score, grad, _, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _GRADIENT, d1, d2, mode, grid)
+        # With the Hessian: PCL evaluates the last trial point again for it, this keeps it (the same numbers).
+        score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _HESSIAN, d1, d2, mode, grid)
         phi_t = -score
         d_phi_t = -(grad * step_dir).sum()
         psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
@@ -805,8 +806,6 @@ def _more_thuente(
                 a_l, f_l, g_l, a_u, f_u, g_u, a_t, phi_t, d_phi_t
             )
         step_iterations += 1
-    if step_iterations:
-        _, _, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _HESSIAN, d1, d2, mode, grid)
     return a_t, score, grad, hess, step_dir
 
 
