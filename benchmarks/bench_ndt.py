@@ -126,8 +126,10 @@ def compare(name: str, exe: Path | None, target: Path, source: Path, init: np.nd
     builds, aligns, d7_aligns, runs = [], [], [], []
     NdtMatcher(map_pts, cfg)  # warm-up: caches and allocator, not timed
     d7 = NdtMatcher(map_pts, cfg.model_copy(update={"trans_epsilon": EPS, "search": "direct7"}))
-    # plan2pcd's runs and PCL's alternate, so that both meet the same spells of a noisy machine.
+    # plan2pcd's runs and PCL's alternate, so that both meet the same spells of a noisy machine; each reads
+    # the map before building on it, as the PCL program does.
     for _ in range(repeats):
+        map_pts = read_pcd(target).points
         m = NdtMatcher(map_pts, cfg.model_copy(update={"trans_epsilon": EPS}))
         builds.append(m.build_ms)
         res = m.align(scan, init)

@@ -197,36 +197,26 @@ def voxel_gaussians(
         slot = np.full(int(cells), -1, dtype=np.int32)
         keys, count, sums, outer6, c32 = _voxel_sums(pts, inv, ijk_lo, dims, slot)
         order = np.argsort(keys)
-        keys, count, sums, outer6, c32 = keys[order], count[order], sums[order], outer6[order], c32[order]
     else:  # a sparse map over a large extent: sort the points by voxel instead of a dense table
+        slot = np.empty(0, dtype=np.int32)
         keys, count, sums, outer6, c32 = _sorted_sums(pts, inv, ijk_lo, dims)
-    keep = count >= min_points
-    if not keep.any():
+        order = np.arange(len(keys))
+    if not int(count.max()) >= min_points:
         raise InputError(
             f"no voxel of the map holds {min_points} points at resolution {resolution:g} m "
             f"(the map has {len(pts)} points): use a coarser resolution or a denser map"
         )
-    keys, n, sums, outer6, c32 = keys[keep], count[keep].astype(np.float64), sums[keep], outer6[keep], c32[keep]
-    centroids = (c32 / n[:, None].astype(np.float32)).astype(np.float64)
-    means, cov, icov, valid = _finalize_voxels(n, sums, outer6, float(min_eigen_ratio))
-    if not valid.any():
+    which, means, covs, icovs, centroids = _finalize_voxels(order, count, sums, outer6, c32, min_points,
+                                                            float(min_eigen_ratio))  # fmt: skip
+    if len(which) == 0:
         raise InputError(f"every voxel of the map is degenerate at resolution {resolution:g} m (all points equal)")
-    keys = np.ascontiguousarray(keys[valid])
-    table = np.full(int(cells) if cells <= DENSE_LIMIT else 0, -1, dtype=np.int32)
-    if table.size:
-        table[keys] = np.arange(len(keys), dtype=np.int32)
+    keys = keys[which]
+    if slot.size:  # the table of the grid again, now to the voxels kept
+        slot.fill(-1)
+        slot[keys] = np.arange(len(keys), dtype=np.int32)
     return VoxelGaussians(
-        float(resolution),
-        np.ascontiguousarray(means[valid]),
-        np.ascontiguousarray(icov[valid]),
-        np.ascontiguousarray(cov[valid]),
-        np.ascontiguousarray(centroids[valid]),
-        n[valid].astype(np.int64),
-        keys,
-        table,
-        ijk_lo,
-        dims,
-    )
+        float(resolution), means, icovs, covs, centroids, count[which], keys, slot, ijk_lo, dims
+    )  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")
@@ -298,27 +288,41 @@ def _eigh3(c: FloatArray, evals: FloatArray, evecs: FloatArray) -> None:
 
 @numba.njit(cache=True)
 def _finalize_voxels(
-    n: FloatArray, sums: FloatArray, outer6: FloatArray, min_ratio: float
-) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.bool_]]:
-    # PCL's VoxelGridCovariance, per voxel: the sample covariance, its eigen decomposition, the two smaller
-    # eigenvalues raised to min_ratio times the largest (the middle one only if the smallest was), and the
-    # inverse. A voxel with eigenvalues negative beyond Eigen's dummy precision (1e-12), all zero, or no
-    # finite inverse is dropped.
-    v = n.shape[0]
+    order: npt.NDArray[np.int64],
+    count: npt.NDArray[np.int64],
+    sums: FloatArray,
+    outer6: FloatArray,
+    c32: npt.NDArray[np.float32],
+    min_points: int,
+    min_ratio: float,
+) -> tuple[npt.NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray]:
+    # PCL's VoxelGridCovariance, per voxel of at least min_points points, visited in `order`: the mean, the
+    # sample covariance, its eigen decomposition, the two smaller eigenvalues raised to min_ratio times the
+    # largest (the middle one only if the smallest was), the inverse, and the float centroid. A voxel with
+    # eigenvalues negative beyond Eigen's dummy precision (1e-12), all zero, or no finite inverse is dropped.
+    # Returns the voxels kept: their indices into the inputs, means, covariances, inverses and centroids.
+    v = order.shape[0]
+    which = np.empty(v, dtype=np.int64)
     means = np.empty((v, 3))
     covs = np.empty((v, 3, 3))
     icovs = np.empty((v, 3, 3))
-    valid = np.zeros(v, dtype=np.bool_)
+    centroids = np.empty((v, 3))
+    mean = np.empty(3)
     c = np.empty((3, 3))
     evals = np.empty(3)
     evecs = np.empty((3, 3))
     idx = ((0, 1, 2), (1, 3, 4), (2, 4, 5))
-    for k in range(v):
+    out = 0
+    for j in range(v):
+        k = order[j]
+        if count[k] < min_points:
+            continue
+        n = np.float64(count[k])
         for a in range(3):
-            means[k, a] = sums[k, a] / n[k]
+            mean[a] = sums[k, a] / n
         for a in range(3):
             for b in range(3):
-                c[a, b] = (outer6[k, idx[a][b]] - sums[k, a] * means[k, b]) / (n[k] - 1.0)
+                c[a, b] = (outer6[k, idx[a][b]] - sums[k, a] * mean[b]) / (n - 1.0)
         _eigh3(c, evals, evecs)
         if evals[0] < -1e-12 or evals[1] < -1e-12 or evals[2] <= 0:
             continue
@@ -354,12 +358,17 @@ def _finalize_voxels(
             finite &= math.isfinite(x)
         if not finite:
             continue
-        covs[k] = c
-        icovs[k, 0, 0], icovs[k, 0, 1], icovs[k, 0, 2] = inv[0], inv[1], inv[2]
-        icovs[k, 1, 0], icovs[k, 1, 1], icovs[k, 1, 2] = inv[1], inv[3], inv[4]
-        icovs[k, 2, 0], icovs[k, 2, 1], icovs[k, 2, 2] = inv[2], inv[4], inv[5]
-        valid[k] = True
-    return means, covs, icovs, valid
+        covs[out] = c
+        icovs[out, 0, 0], icovs[out, 0, 1], icovs[out, 0, 2] = inv[0], inv[1], inv[2]
+        icovs[out, 1, 0], icovs[out, 1, 1], icovs[out, 1, 2] = inv[1], inv[3], inv[4]
+        icovs[out, 2, 0], icovs[out, 2, 1], icovs[out, 2, 2] = inv[2], inv[4], inv[5]
+        n32 = np.float32(count[k])
+        for a in range(3):
+            means[out, a] = mean[a]
+            centroids[out, a] = np.float64(c32[k, a] / n32)  # PCL's centroid, summed and divided in float
+        which[out] = k
+        out += 1
+    return which[:out].copy(), means[:out].copy(), covs[:out].copy(), icovs[:out].copy(), centroids[:out].copy()
 
 
 def _sorted_sums(
