@@ -91,6 +91,32 @@ def test_sorted_voxel_lookup_equals_the_dense_table(scene, search: NeighborSearc
     assert a.iterations == b.iterations and a.transformation_probability == b.transformation_probability
 
 
+def test_gradient_and_hessian_are_the_derivatives_of_the_score(scene) -> None:
+    from plan2pcd.ndt import evaluate
+
+    map_pts, scan, T_true = scene
+    m = NdtMatcher(map_pts, NdtConfig(leaf_m=0.5))
+    src = m.prepare_scan(scan)
+    p = _p_from_matrix(T_true @ matrix_from_xyzrpy(0.15, -0.1, 0.05, 0.02, -0.01, 0.05))
+
+    def at(q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        score, grad, hess, _, _ = evaluate(src, matrix_from_p(q), q, 2, m.d1, m.d2, 0, m.voxels.grid())
+        return score, grad, hess
+
+    _, grad, hess = at(p)
+    h = 1e-6
+    fd_grad, fd_hess = np.empty(6), np.empty((6, 6))
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = h
+        (s_plus, g_plus, _), (s_minus, g_minus, _) = at(p + e), at(p - e)
+        fd_grad[k] = (s_plus - s_minus) / (2 * h)
+        fd_hess[:, k] = (g_plus - g_minus) / (2 * h)
+    np.testing.assert_allclose(grad, fd_grad, rtol=1e-5, atol=1e-4 * np.abs(grad).max())
+    np.testing.assert_allclose(hess, fd_hess, rtol=1e-4, atol=1e-4 * np.abs(hess).max())
+    np.testing.assert_array_equal(hess, hess.T)
+
+
 def test_gauss_constants_by_hand() -> None:
     d1, d2 = gauss_constants(1.0, 0.55)
     c1, c2 = 10 * 0.45, 0.55
