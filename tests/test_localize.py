@@ -100,7 +100,7 @@ def test_gradient_and_hessian_are_the_derivatives_of_the_score(scene) -> None:
     p = _p_from_matrix(T_true @ matrix_from_xyzrpy(0.15, -0.1, 0.05, 0.02, -0.01, 0.05))
 
     def at(q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        score, grad, hess, _, _ = evaluate(src, matrix_from_p(q), q, 2, m.d1, m.d2, 0, m.voxels.grid())
+        score, grad, hess, _, _ = evaluate(src, matrix_from_p(q), q, 1, m.d1, m.d2, 0, m.voxels.grid())
         return score, grad, hess
 
     _, grad, hess = at(p)

@@ -467,14 +467,14 @@ def _chunk_terms(
     d1: float,
     d2: float,
     mode: int,
-    level: int,
+    derivatives: int,
     grid: tuple,  # type: ignore[type-arg]
     sums: FloatArray,
     grad: FloatArray,
     hess: FloatArray,
 ) -> None:
-    # PCL's computeDerivatives (level 2: score, gradient and Hessian; level 1: score and gradient) and the
-    # scores alone (level 0). For one point with Jacobian J and second derivatives H_ab, each voxel adds
+    # PCL's computeDerivatives (derivatives 1: score, gradient and Hessian) or the scores alone (derivatives
+    # 0). For one point with Jacobian J and second derivatives H_ab, each voxel adds
     #   gradient  e J^T w                       (w = C x, e = d1 d2 exp(-d2/2 x^T C x))
     #   Hessian   e (J^T (C - d2 w w^T) J + w . H_ab)
     # so the voxels' terms are summed first (u = sum e w, M = sum e (C - d2 w w^T)) and J applied once per
@@ -545,11 +545,11 @@ def _chunk_terms(
                 continue
             score += s
             used += 1
-            e *= d1
-            u0 += e * w0
-            u1 += e * w1
-            u2 += e * w2
-            if level == 2:
+            if derivatives:
+                e *= d1
+                u0 += e * w0
+                u1 += e * w1
+                u2 += e * w2
                 m00 += e * (a00 - d2 * w0 * w0)
                 m01 += e * (a01 - d2 * w0 * w1)
                 m02 += e * (a02 - d2 * w0 * w2)
@@ -559,7 +559,7 @@ def _chunk_terms(
         if hits:
             best_sum += best
             found += 1
-        if used == 0 or level == 0:
+        if used == 0 or not derivatives:
             continue
         for r in range(8):
             pj[r] = jang[r, 0] * x0 + jang[r, 1] * x1 + jang[r, 2] * x2
@@ -571,8 +571,6 @@ def _chunk_terms(
         grad[2] += u2
         for col in range(3, 6):
             grad[col] += jac[0, col] * u0 + jac[1, col] * u1 + jac[2, col] * u2
-        if level < 2:
-            continue
         for r in range(15):
             ph[r] = hang[r, 0] * x0 + hang[r, 1] * x1 + hang[r, 2] * x2
         # a = (0, ph0, ph1), b = (0, ph2, ph3), c = (0, ph4, ph5), d = ph6..8, e = ph9..11, f = ph12..14
@@ -617,7 +615,7 @@ def _ndt_kernel(
     d1: float,
     d2: float,
     mode: int,
-    level: int,
+    derivatives: int,
     grid: tuple,  # type: ignore[type-arg]
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     # Per-chunk sums of _chunk_terms, chunks in parallel; the caller adds them up in a fixed order, so the
@@ -630,8 +628,8 @@ def _ndt_kernel(
     hess_c = np.zeros((nchunks, 6, 6))
     for c in numba.prange(nchunks):
         _chunk_terms(
-            src, c * CHUNK, min(n, (c + 1) * CHUNK), tf, jang, hang, d1, d2, mode, level, grid, sums_c[c], grad_c[c],
-            hess_c[c],
+            src, c * CHUNK, min(n, (c + 1) * CHUNK), tf, jang, hang, d1, d2, mode, derivatives, grid, sums_c[c],
+            grad_c[c], hess_c[c],
         )  # fmt: skip
     return sums_c, grad_c, hess_c
 
@@ -642,8 +640,8 @@ def _ndt_kernel(
 # compiled whole: an alignment evaluates the score a hundred times or more, and the Python between the
 # evaluations cost as much as the evaluations.
 
-# The Hessian level of evaluate(), as a runtime value: numba compiles a function again for every literal argument.
-_HESSIAN = np.int64(2)
+# evaluate() with derivatives, as a runtime value: numba compiles a function again for every literal argument.
+_DERIVATIVES = np.int64(1)
 _RCOND = 6 * np.finfo(np.float64).eps  # Eigen's JacobiSVD threshold for a 6 x 6 system (numpy's default too)
 
 
@@ -667,17 +665,17 @@ def evaluate(
     src: FloatArray,
     tf: FloatArray,
     p: FloatArray,
-    level: int,
+    derivatives: int,
     d1: float,
     d2: float,
     mode: int,
     grid: tuple,  # type: ignore[type-arg]
 ) -> tuple[float, FloatArray, FloatArray, float, int]:
-    """Score, gradient and Hessian (level 2; level 1 without the Hessian, level 0 the score alone) of the
-    scan at the transform ``tf`` of parameters ``p`` (used from level 1), with the NVTL sum and the number
+    """Score, gradient and Hessian (``derivatives`` 1; 0: the score alone) of the scan at the transform
+    ``tf`` of parameters ``p`` (used for the derivatives), with the NVTL sum and the number
     of points that found a voxel."""
-    jang, hang = _angle_terms(p, level == 2)
-    sums_c, grad_c, hess_c = _ndt_kernel(src, tf, jang, hang, d1, d2, mode, level, grid)
+    jang, hang = _angle_terms(p, derivatives > 0)
+    sums_c, grad_c, hess_c = _ndt_kernel(src, tf, jang, hang, d1, d2, mode, derivatives, grid)
     score, best, found = 0.0, 0.0, 0
     grad = np.zeros(6)
     hess = np.zeros((6, 6))
@@ -712,7 +710,7 @@ def newton_align(
     ``trans_epsilon`` (never after the first), as ndt_omp and Autoware do."""
     p = p0.copy()
     history = np.zeros(max_iterations)
-    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p), p, _HESSIAN, d1, d2, mode, grid)
+    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p), p, _DERIVATIVES, d1, d2, mode, grid)
     iterations, converged, hit_max = 0, False, False
     while True:
         if not (np.isfinite(grad).all() and np.isfinite(hess).all()):
@@ -781,7 +779,7 @@ def _more_thuente(
     open_interval = True
     a_t = max(min(step_init, step_max), step_min)
     p_t = x + step_dir * a_t
-    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _HESSIAN, d1, d2, mode, grid)
+    score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _DERIVATIVES, d1, d2, mode, grid)
     phi_t = -score
     d_phi_t = -(grad * step_dir).sum()
     psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
@@ -795,7 +793,7 @@ def _more_thuente(
         a_t = max(min(a_t, step_max), step_min)
         p_t = x + step_dir * a_t
         # With the Hessian: PCL evaluates the last trial point again for it, this keeps it (the same numbers).
-        score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _HESSIAN, d1, d2, mode, grid)
+        score, grad, hess, _, _ = evaluate(src, matrix_from_p(p_t), p_t, _DERIVATIVES, d1, d2, mode, grid)
         phi_t = -score
         d_phi_t = -(grad * step_dir).sum()
         psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
