@@ -59,7 +59,7 @@ CHILD = r"""
 import json, resource, sys, time
 t0 = time.perf_counter()
 from plan2pcd import build_map
-from plan2pcd.sampling import voxel_grid_2d  # numba kernels load here, outside the timed build
+from plan2pcd.drawing.sampling import voxel_grid_2d  # numba kernels load here, outside the timed build
 import numpy as np
 voxel_grid_2d(np.ones((4, 4), np.uint8), 2.0)
 t1 = time.perf_counter()
@@ -68,7 +68,7 @@ res = build_map(sys.argv[1], sys.argv[2], force=True, metres_per_pixel=float(sys
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "points": len(res.points),
                   "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
-                  "timings": res.report["timings_s"]}))
+                  "timings": res.report.timings_s}))
 """
 
 
@@ -137,12 +137,12 @@ def main() -> None:
         )
         print(f"peak memory of the build process: {peak:.2f} GB (target <= 2.5 GB); points {runs[0]['points']:,}")
 
-        from plan2pcd.build import wall_mask
-        from plan2pcd.recipe import BuildRecipe
-        from plan2pcd.sampling import voxel_grid_2d
+        from plan2pcd.drawing.cleanup import wall_mask
+        from plan2pcd.drawing.sampling import voxel_grid_2d
+        from plan2pcd.recipe.model import BuildRecipe
 
         image = cv2.imread(str(drawing), cv2.IMREAD_GRAYSCALE)
-        mask = wall_mask(image, BuildRecipe.create(drawing, metres_per_pixel=MPP, min_thickness_px=8))
+        mask = wall_mask(image, BuildRecipe.create(drawing, metres_per_pixel=MPP, min_thickness_px=8).preprocess)
         cell = GAP / MPP
         voxel_grid_2d(mask, cell)  # compiled and loaded before timing
         ours, theirs = [], []

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plan2pcd.export import export_autoware
+from plan2pcd.export.autoware import export_autoware
 
 
 def main() -> None:

@@ -25,9 +25,9 @@ from tests.helpers import draw_walls  # noqa: E402
 from tests.test_merge import MPP, ROOM, T_TRUE, _scan_in_map  # noqa: E402
 
 from plan2pcd import build_map  # noqa: E402
-from plan2pcd.merge import register_scan  # noqa: E402
-from plan2pcd.pcd import read_pcd  # noqa: E402
-from plan2pcd.transforms import matrix_from_xyzrpy, pose_error, transform_points  # noqa: E402
+from plan2pcd.edits.registration import register_scan  # noqa: E402
+from plan2pcd.geometry.transforms import matrix_from_xyzrpy, pose_error, transform_points  # noqa: E402
+from plan2pcd.io.pcd import read_pcd  # noqa: E402
 
 
 def main() -> None:

@@ -11,7 +11,13 @@ Both sides run at a tight epsilon (1e-6) so that both iterate to convergence (PC
 translation of a step, plan2pcd on the parameter step). plan2pcd's runs and PCL's alternate, so that a slow spell
 of the machine falls on both.
 
-Run: ``.venv/bin/python benchmarks/bench_ndt.py [--repeats 5]``. PCL: ``INSTALL_DEPS=1
+Last, the load case: the real scan pair at a 1.0 m leaf, first on the idle machine, then beside a busy process
+that the script starts (a Python loop keeping one core busy) and stops (also on an error or Ctrl-C; it ends by
+itself if the script is killed). It prints the alignment with the automatic thread count, one thread and all
+cores (the count before ``NdtConfig.threads`` existed) beside the idle 1-thread time and PCL's ``align`` in the
+same spell.
+
+Run: ``.venv/bin/python benchmarks/bench_ndt.py [--repeats 5] [--load-only]``. PCL: ``INSTALL_DEPS=1
 ../shared/tools/pcl_ndt_ref/build.sh`` once (binary in /tmp/pcl_ndt_ref_build, or set PCL_NDT_REF).
 """
 
@@ -21,20 +27,26 @@ import argparse
 import json
 import math
 import os
+import signal
 import statistics
 import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from plan2pcd import build_map
-from plan2pcd.localize import NdtConfig, NdtMatcher
-from plan2pcd.pcd import read_pcd, write_pcd
+from plan2pcd.geometry.transforms import matrix_from_xyzrpy, pose_error, xyzrpy_from_matrix
+from plan2pcd.io.pcd import read_pcd, write_pcd
+from plan2pcd.localization.config import NdtConfig
+from plan2pcd.localization.matcher import NdtMatcher
+from plan2pcd.localization.ndt import available_cores
 from plan2pcd.sample import sample_path, sample_truth
-from plan2pcd.transforms import matrix_from_xyzrpy, pose_error, xyzrpy_from_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
@@ -172,14 +184,119 @@ def compare(name: str, exe: Path | None, target: Path, source: Path, init: np.nd
           f"per iteration {per_it:.2f})")  # fmt: skip
 
 
+# A busy process: a Python loop on one core, which ends by itself once its parent is gone.
+BUSY_LOOP = (
+    "import os\nparent = os.getppid()\nwhile os.getppid() == parent:\n    for _ in range(1_000_000):\n        pass\n"
+)
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """User and system CPU time of a process so far (Linux), or None."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            stat = f.read()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(b")") + 2 :].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@contextmanager
+def busy_process() -> Iterator[subprocess.Popen]:
+    """A busy process for the duration of the block; stopped on the way out, whatever ends the block."""
+    proc = subprocess.Popen([sys.executable, "-c", BUSY_LOOP])
+    try:
+        time.sleep(0.5)  # started and spinning
+        yield proc
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def load_case(exe: Path | None, repeats: int, per_repeat: int = 3) -> None:
+    """The real scan pair (leaf 1.0) on the idle machine and beside a busy process: the automatic thread count,
+    one thread and all cores (the count before NdtConfig.threads, numba's default), and PCL in the same spell."""
+    pair = DATA / "lidar_scan_pair"
+    if not pair.is_dir():
+        print("\n## under load: skipped (no ../shared/data/lidar_scan_pair)")
+        return
+    target, source = pair / "251370668.pcd", pair / "251371071.pcd"
+    map_pts, scan = read_pcd(target).points, read_pcd(source).points
+    cfg = NdtConfig(leaf_m=1.0, trans_epsilon=EPS, max_iterations=100)
+    cores = available_cores()
+    matchers = {"auto": NdtMatcher(map_pts, cfg), "one": NdtMatcher(map_pts, cfg.model_copy(update={"threads": 1})),
+                "all": NdtMatcher(map_pts, cfg.model_copy(update={"threads": cores}))}  # fmt: skip
+    for m in matchers.values():  # warm-up, not timed
+        m.align(scan, np.eye(4))
+
+    def phase() -> tuple[dict[str, list[float]], dict[str, list[int]], list[float]]:
+        times: dict[str, list[float]] = {k: [] for k in matchers}
+        threads: dict[str, list[int]] = {k: [] for k in matchers}
+        pcl: list[float] = []
+        for _ in range(repeats):  # the variants alternate, so that a slow spell falls on all of them
+            for key, m in matchers.items():
+                for _ in range(per_repeat):
+                    r = m.align(scan, np.eye(4))
+                    times[key].append(r.elapsed_ms)
+                    threads[key].append(r.threads)
+            if exe is not None:
+                pcl.append(run_pcl(exe, target, source, np.eye(4), cfg)["align_ms"])
+        return times, threads, pcl
+
+    idle, idle_threads, idle_pcl = phase()
+    with busy_process() as proc:
+        cpu0, t0 = cpu_seconds(proc.pid), time.perf_counter()
+        loaded, loaded_threads, loaded_pcl = phase()
+        cpu1, t1 = cpu_seconds(proc.pid), time.perf_counter()
+        if proc.poll() is not None:
+            raise RuntimeError("the busy process ended early")
+    points = len(matchers["one"].prepare_scan(scan))
+
+    def used(ts: list[int]) -> str:
+        counts = {k: ts.count(k) for k in sorted(set(ts))}
+        return ", ".join(f"{k} thread{'s' if k > 1 else ''} in {n} of {len(ts)}" for k, n in counts.items())
+
+    ref = med(idle["one"])
+    n = repeats * per_repeat
+    print(f"\n## under load: real scan pair, leaf 1.0 ({points:,} scan points), init identity, epsilon 1e-6; "
+          f"{cores} cores; medians of {n} alignments (PCL: of {repeats})")  # fmt: skip
+    line = (f"  idle:   1 thread {ref:.1f} ms (the reference); automatic {med(idle['auto']):.1f} ms "
+            f"({used(idle_threads['auto'])}), ratio {med(idle['auto']) / ref:.2f}; all {cores} cores "
+            f"{med(idle['all']):.1f} ms, ratio {med(idle['all']) / ref:.2f}")  # fmt: skip
+    if idle_pcl:
+        line += f"; PCL align {med(idle_pcl):.1f} ms"
+    print(line)
+    if cpu0 is not None and cpu1 is not None:
+        print(f"  loaded: a busy process beside it, which ran {(cpu1 - cpu0) / (t1 - t0) * 100:.0f}% of a core")
+    auto = med(loaded["auto"])
+    line = (f"  loaded: automatic {auto:.1f} ms ({used(loaded_threads['auto'])}), ratio to idle 1 thread "
+            f"{auto / ref:.2f} (target <= 1.2)")  # fmt: skip
+    if loaded_pcl:
+        line += f"; PCL align {med(loaded_pcl):.1f} ms, ratio {auto / med(loaded_pcl):.2f} (target <= 1.0)"
+    print(line)
+    print(f"  loaded: 1 thread {med(loaded['one']):.1f} ms, ratio to idle 1 thread {med(loaded['one']) / ref:.2f}; "
+          f"all {cores} cores (numba's default, as before NdtConfig.threads) {med(loaded['all']):.1f} ms, ratio "
+          f"{med(loaded['all']) / ref:.2f}, slowest {max(loaded['all']):.1f} ms (automatic: slowest "
+          f"{max(loaded['auto']):.1f} ms)")  # fmt: skip
+
+
+def _stop(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)  # unwinds, so that the busy process is stopped
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scans", type=int, default=20, help="scans in the real-time case")
+    ap.add_argument("--load-only", action="store_true", help="only the load case")
     args = ap.parse_args()
+    signal.signal(signal.SIGTERM, _stop)
     exe = pcl_binary()
     print("PCL reference:", exe or "not available (INSTALL_DEPS=1 ../shared/tools/pcl_ndt_ref/build.sh)")
     print(f"machine: {os.cpu_count()} cores; median of {args.repeats} runs each")
+    if args.load_only:
+        load_case(exe, args.repeats)
+        return
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
@@ -246,6 +363,7 @@ def main() -> None:
             line += (f", PCL setInputTarget {med(theirs_build):.1f} ms, ratio {med(builds) / med(theirs_build):.2f} "
                      "(target <= 1.0)")  # fmt: skip
         print(line)
+    load_case(exe, args.repeats)
 
 
 if __name__ == "__main__":

@@ -15,11 +15,16 @@ import time
 import numpy as np
 
 from plan2pcd import build_map, load_recipe
-from plan2pcd.evaluate import localize_sequence
-from plan2pcd.localize import NdtConfig, NdtMatcher, prepare_scan
+from plan2pcd.evaluation.sequence import localize_sequence
+from plan2pcd.localization.config import NdtConfig
+from plan2pcd.localization.matcher import NdtMatcher, prepare_scan
 from plan2pcd.modes import WallMode
 from plan2pcd.sample import sample_path
-from plan2pcd.sim import VLP16, Raycaster, TestPointsTrajectory, Trajectory, load_scene, sample_trajectory, sensor_poses
+from plan2pcd.simulation.lidar import VLP16
+from plan2pcd.simulation.raycast import Raycaster
+from plan2pcd.simulation.scene import load_scene
+from plan2pcd.simulation.trajectory import TestPointsTrajectory, Trajectory, sample_trajectory, sensor_poses
+from plan2pcd.validation import revised
 
 
 def main() -> None:
@@ -55,13 +60,13 @@ def main() -> None:
         t = time.perf_counter()
         build_map(recipe)
         fill_t.append(time.perf_counter() - t)
-        r = recipe.model_copy(update={"sampling": recipe.sampling.model_copy(update={"walls": WallMode.SURVEY})})
+        r = revised(recipe, sampling={"walls": WallMode.SURVEY})
         t = time.perf_counter()
         survey = build_map(r)
         survey_t.append(time.perf_counter() - t)
     print(
         f"bundled factory, --walls survey: median {statistics.median(survey_t):.2f} s (target <= 5 s), "
-        f"{survey.report['figures']['survey_poses']} survey poses; --walls fill: {statistics.median(fill_t):.2f} s"
+        f"{survey.report.figures['survey_poses']} survey poses; --walls fill: {statistics.median(fill_t):.2f} s"
     )
 
     cfg = NdtConfig()

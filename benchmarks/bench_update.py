@@ -21,8 +21,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_ndt import draw, factory_rects
 from plan2pcd import build_map
-from plan2pcd.pcd import encode_pcd, read_pcd
-from plan2pcd.update import update_map, update_points
+from plan2pcd.edits.region import update_points
+from plan2pcd.io.pcd import encode_pcd, read_pcd
+from plan2pcd.pipeline.edit import update_map
 
 REGION = np.array([[40.0, 20.0], [50.0, 20.0], [50.0, 30.0], [40.0, 30.0]])
 

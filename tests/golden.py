@@ -5,24 +5,25 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 DATA = Path(__file__).parent / "data"
 
 
-def golden_points() -> np.ndarray:
+def golden_points() -> npt.NDArray[np.float64]:
     """32 points on a grid, float32-exact, with a negative and a large coordinate."""
     g = np.stack(np.meshgrid(np.arange(4), np.arange(4), np.arange(2), indexing="ij"), axis=-1).reshape(-1, 3)
-    pts = g * np.array([0.25, 0.5, 1.5]) + np.array([-2.0, 1000.0, 0.0])
+    pts: npt.NDArray[np.float64] = g * np.array([0.25, 0.5, 1.5]) + np.array([-2.0, 1000.0, 0.0])
     return pts.astype(np.float32).astype(np.float64)
 
 
-def golden_intensity() -> np.ndarray:
+def golden_intensity() -> npt.NDArray[np.float32]:
     return np.arange(32, dtype=np.float32) * 0.5
 
 
 if __name__ == "__main__":
+    from plan2pcd.io.pcd import encode_pcd
     from plan2pcd.modes import PcdEncoding
-    from plan2pcd.pcd import encode_pcd
 
     DATA.mkdir(exist_ok=True)
     for enc in PcdEncoding:

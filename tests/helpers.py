@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 Rect = tuple[float, float, float, float]  # x0, y0, x1, y1 in metres (map frame, y up)
+RectPx = tuple[int, int, int, int]  # u0, v0, u1, v1 in pixels
+LinePx = tuple[tuple[int, int], tuple[int, int], int]  # (u, v) start, (u, v) end, thickness in pixels
 
 
 def draw_walls(
-    path: Path, size_px: tuple[int, int], rects_px: list[tuple[int, int, int, int]], lines_px=()
+    path: Path, size_px: tuple[int, int], rects_px: list[RectPx], lines_px: Sequence[LinePx] = ()
 ) -> np.ndarray:
     """A white drawing with black filled rectangles (u0, v0, u1, v1; end exclusive) and 1 px lines."""
     w, h = size_px
@@ -24,7 +27,7 @@ def draw_walls(
     return img
 
 
-def rects_px_to_m(rects_px, mpp: float, height_px: int) -> list[Rect]:
+def rects_px_to_m(rects_px: Sequence[RectPx], mpp: float, height_px: int) -> list[Rect]:
     """Pixel rectangles as metre rectangles with the default origin (bottom-left image corner)."""
     return [(u0 * mpp, (height_px - v1) * mpp, u1 * mpp, (height_px - v0) * mpp) for u0, v0, u1, v1 in rects_px]
 

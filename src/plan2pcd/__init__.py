@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
-from plan2pcd.errors import DrawingError, InputError, OutputError, ParameterError, Plan2PcdError
+from plan2pcd.errors import DrawingError, InputError, OutputError, ParameterError, PlacementError, Plan2PcdError
+
+if TYPE_CHECKING:  # what the lazy names below are, for type checkers; at run time they load on first use
+    from plan2pcd.io.info import inspect_pcd
+    from plan2pcd.pipeline.build import BuildResult, build_map
+    from plan2pcd.recipe.model import BuildRecipe, load_recipe
 
 __version__ = "0.1.0"
 
@@ -17,6 +23,7 @@ __all__ = [
     "InputError",
     "OutputError",
     "ParameterError",
+    "PlacementError",
     "Plan2PcdError",
     "__version__",
     "build_map",
@@ -28,15 +35,15 @@ __all__ = [
 def __getattr__(name: str) -> object:
     # Heavy modules (OpenCV, numba) load on first use, so `import plan2pcd` and `plan2pcd --help` stay fast.
     if name in ("build_map", "BuildResult"):
-        from plan2pcd import build
+        from plan2pcd.pipeline import build
 
         return getattr(build, name)
     if name in ("BuildRecipe", "load_recipe"):
-        from plan2pcd import recipe
+        from plan2pcd.recipe import model as recipe
 
         return getattr(recipe, name)
     if name == "inspect_pcd":
-        from plan2pcd.inspect import inspect_pcd
+        from plan2pcd.io.info import inspect_pcd
 
         return inspect_pcd
     raise AttributeError(f"module 'plan2pcd' has no attribute {name!r}")

@@ -25,3 +25,7 @@ class DrawingError(Plan2PcdError):
 
 class OutputError(Plan2PcdError):
     """An output cannot be written: it exists (and overwriting was not asked for) or its folder is unwritable."""
+
+
+class PlacementError(InputError):
+    """A scan's fit on the map is poor or ambiguous, and merging it anyway was not asked for."""

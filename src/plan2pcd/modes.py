@@ -35,3 +35,52 @@ class NeighborSearch(str, Enum):
     KDTREE = "kdtree"  # voxels whose centroid lies within `resolution` of the point (PCL's radius search)
     DIRECT7 = "direct7"  # the point's voxel and its 6 face neighbours (ndt_omp DIRECT7)
     DIRECT1 = "direct1"  # the point's voxel only (ndt_omp DIRECT1)
+
+
+class UpAxis(str, Enum):
+    """The axis that points up in a scan or mesh file."""
+
+    Z = "z"
+    Y = "y"  # phone and tablet apps (glTF, USDZ, most OBJ and PLY exports)
+
+
+class LengthUnit(str, Enum):
+    """The unit of a scan or mesh file's coordinates."""
+
+    M = "m"
+    CM = "cm"
+    MM = "mm"
+    FT = "ft"
+    IN = "in"
+
+    @property
+    def metres(self) -> float:
+        return _METRES[self.value]
+
+
+_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
+
+
+class Verdict(str, Enum):
+    """How well a scan placed in a map fits there."""
+
+    GOOD = "good"  # registration converged with enough overlap and no rival pose
+    POOR = "poor"  # too little of the scan lies on the map
+    AMBIGUOUS = "ambiguous"  # starts 10 degrees apart ended at different poses that fit about as well
+    GIVEN = "given"  # the pose was given and not refined (``--no-refine``): accepted as it is
+
+
+class UpdateAction(str, Enum):
+    """What a recorded change of a map does."""
+
+    REMOVE = "remove"  # everything inside the region goes
+    DRAWING = "drawing"  # the region is rebuilt from an updated drawing
+    SCAN = "scan"  # a scan is inserted inside the region
+    MERGE = "merge"  # a scan merged anywhere (a merge recorded after an update, to keep the order of edits)
+
+
+class RecordingFormat(str, Enum):
+    """How simulated scans are written."""
+
+    BAG = "bag"  # a ROS 2 bag (mcap)
+    PCD = "pcd"  # a folder of PCD files with stamps.txt

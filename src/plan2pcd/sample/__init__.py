@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from plan2pcd.outputs import check_writable, write_atomic
+from plan2pcd.io.outputs import check_writable, write_atomic
 
 FILES = ("factory.png", "factory_truth.yaml", "factory_recipe.yaml", "factory_scene.yaml")
 

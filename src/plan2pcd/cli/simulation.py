@@ -1,0 +1,172 @@
+"""``plan2pcd simulate``, ``evaluate``, ``experiment paper`` and ``recommend-gap``: judging maps by simulated and
+recorded scans."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from plan2pcd.cli.app import app, experiment_app
+from plan2pcd.cli.options import default_of, floats, parse_pair, print_json, progress_console
+from plan2pcd.evaluation.rules import FailureRules
+from plan2pcd.localization.config import NdtConfig
+from plan2pcd.modes import RecordingFormat, WallMode
+
+RULES = FailureRules()  # the defaults shown and taken by --min-tp, --max-jump, --max-error
+
+
+@app.command()
+def simulate(
+    scene: Annotated[Path, typer.Argument(help="The scene YAML (the true building).")],
+    out: Annotated[Path, typer.Option("--out", help="Folder to write into.")],
+    test_points: Annotated[
+        str | None, typer.Option(help="Visit the scene's test points in this order, e.g. C,F,B,E,A,D.")
+    ] = None,
+    dwell: Annotated[float, typer.Option(help="Seconds at each test point.")] = 10.0,
+    speed: Annotated[float, typer.Option(help="Speed between test points, m/s.")] = 0.5,
+    trajectory: Annotated[
+        Path | None, typer.Option(help="A trajectory YAML (test points or a path of via points).")
+    ] = None,
+    lidar: Annotated[str, typer.Option(help="vlp16, or a LiDAR model YAML.")] = "vlp16",
+    fmt: Annotated[
+        RecordingFormat, typer.Option("--format", help="bag (ROS 2, mcap) or pcd (a folder of PCD files).")
+    ] = RecordingFormat.BAG,
+    topic: Annotated[str, typer.Option(help="Topic of the PointCloud2 messages in the bag.")] = "/points_raw",
+    seed: Annotated[int, typer.Option(help="Seed of the range noise.")] = 0,
+    lidar_map_voxel: Annotated[float, typer.Option(help="Voxel of the LiDAR map (0: no map).")] = 0.2,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Simulate LiDAR scans in a scene along a trajectory: a bag or PCD folder, ground truth and a LiDAR map."""
+    from plan2pcd.simulation.lidar import load_lidar
+    from plan2pcd.simulation.run import simulate as run
+    from plan2pcd.simulation.trajectory import trajectory_from_options
+
+    traj = trajectory_from_options(test_points, dwell, speed, trajectory)
+    rep = run(scene, out, trajectory=traj, lidar=load_lidar(lidar), fmt=fmt, seed=seed,
+              lidar_map_voxel_m=lidar_map_voxel or None, topic=topic, force=force)  # fmt: skip
+    if json_out:
+        print_json(rep.to_dict())
+        return
+    typer.echo(f"{rep.scans:,} scans over {rep.duration_s:.1f} s ({rep.scans_per_s:.0f} scans/s): {rep.output}, "
+               f"{rep.ground_truth}" + (f", {rep.lidar_map}" if rep.lidar_map else ""))  # fmt: skip
+
+
+@app.command()
+def evaluate(
+    maps: Annotated[list[Path], typer.Option("--map", help="A map (PCD) to judge; repeatable.")],
+    scans: Annotated[Path, typer.Option(help="A bag (ROS 1 .bag, ROS 2 folder, .mcap, .db3) or a PCD folder.")],
+    out: Annotated[Path, typer.Option(help="Folder for the results.")],
+    topic: Annotated[str | None, typer.Option(help="PointCloud2 topic [default: the only one].")] = None,
+    ground_truth: Annotated[Path | None, typer.Option(help="True sensor poses, TUM format.")] = None,
+    init: Annotated[str | None, typer.Option(help="Initial pose x,y,yaw (deg) [default: the first true pose].")] = None,
+    resolution: Annotated[float, typer.Option(help="NDT voxel side, metres.")] = default_of(NdtConfig, "resolution_m"),
+    leaf: Annotated[float, typer.Option(help="Scan voxel grid filter, metres.")] = default_of(NdtConfig, "leaf_m"),
+    threads: Annotated[
+        int, typer.Option(help="Threads of the NDT kernel (0: as many as pay for the scan's size).")
+    ] = default_of(NdtConfig, "threads"),
+    min_tp: Annotated[float, typer.Option(help="A frame with a lower TP is a failure.")] = RULES.min_tp,
+    max_jump: Annotated[
+        float, typer.Option(help="A result this far (m) from its prediction is a failure.")
+    ] = RULES.max_jump_m,
+    max_error: Annotated[
+        float, typer.Option(help="With ground truth: an error above this (m) is a failure.")
+    ] = RULES.max_error_m,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite earlier results in --out.")] = False,
+) -> None:
+    """Localize every scan of a recording on each map, as Autoware's ndt_matching does; tables and plots."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from plan2pcd.evaluation.sequence import evaluate_maps, parse_init, summary_table
+
+    cfg = NdtConfig.create(resolution_m=resolution, leaf_m=leaf, threads=threads)
+    rules = FailureRules(min_tp=min_tp, max_jump_m=max_jump, max_error_m=max_error)
+    console = progress_console(quiet)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:  # fmt: skip
+        tasks: dict[str, Any] = {}
+
+        def on(name: str, done: int, total: int) -> None:
+            if name not in tasks:
+                tasks[name] = bar.add_task(name, total=total)
+            bar.update(tasks[name], completed=done)
+
+        ev = evaluate_maps(maps, scans, out, topic=topic, ground_truth=ground_truth,
+                           T_map_sensor_init=parse_init(init) if init else None, config=cfg, rules=rules,
+                           progress=on, force=force)  # fmt: skip
+    if json_out:
+        print_json(ev.to_dict())
+        return
+    typer.echo(summary_table(ev.summary))
+    typer.echo(f"results in {ev.out_dir}: summary.md, summary.json, frames_*.csv/json, tp.png, error.png, top_*.png")
+
+
+@experiment_app.command("paper")
+def experiment_paper(
+    out: Annotated[Path, typer.Option(help="Folder for the maps, results and figures.")],
+    repetitions: Annotated[int, typer.Option(help="Runs of the test-point drive (different noise).")] = 5,
+    dwell: Annotated[float, typer.Option(help="Seconds at each test point.")] = 10.0,
+    seed: Annotated[int, typer.Option(help="Seed of the first run.")] = 0,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite earlier results in --out.")] = False,
+) -> None:
+    """The paper's Table 1 / Fig. 12 study on the bundled factory, with pose errors and the wall modes."""
+
+    from plan2pcd.evaluation.experiment import paper_experiment
+    from plan2pcd.evaluation.sequence import summary_table
+
+    console = progress_console(quiet)
+    with console.status("experiment") as status:
+        res = paper_experiment(out, repetitions=repetitions, dwell_s=dwell, seed=seed,
+                               progress=lambda text: status.update(text), force=force)  # fmt: skip
+    if json_out:
+        print_json(res.to_dict())
+        return
+    typer.echo(summary_table(res.summary))
+    typer.echo(f"{res.seconds:.0f} s; results in {res.out_dir}: summary.md, summary.json, fig12_*.png, maps/")
+
+
+@app.command("recommend-gap")
+def recommend_gap_cmd(
+    drawing: Annotated[Path | None, typer.Argument(help="The drawing (or --recipe).")] = None,
+    recipe: Annotated[Path | None, typer.Option(help="A build recipe (the map.yaml beside a map).")] = None,
+    metres_per_pixel: Annotated[float | None, typer.Option(help="Scale: metres per pixel.")] = None,
+    dpi: Annotated[float | None, typer.Option(help="Scale: scan resolution, with --drawing-scale.")] = None,
+    drawing_scale: Annotated[float | None, typer.Option(help="Scale: N of a 1:N drawing, with --dpi.")] = None,
+    pair: Annotated[
+        list[str] | None,
+        typer.Option(help='Scale: "X1,Y1 X2,Y2 LENGTH_M", two pixel positions and their distance. Repeatable.'),
+    ] = None,
+    origin: Annotated[
+        str | None, typer.Option(help="X,Y: the pixel that becomes the map origin [default: bottom-left corner].")
+    ] = None,
+    walls: Annotated[WallMode | None, typer.Option(help="Wall mode of the maps to compare.")] = None,
+    scene: Annotated[Path | None, typer.Option(help="The true building (scene YAML) [default: the drawing's].")] = None,
+    gaps: Annotated[str, typer.Option(help="Candidate gaps, metres.")] = "0.5,0.4,0.3,0.2,0.1",
+    seed: Annotated[int, typer.Option(help="Seed of the simulated scans.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the table as JSON.")] = False,
+) -> None:
+    """Simulate scans in the drawing's building and report the gap that localizes best, with the table."""
+    from plan2pcd.evaluation.recommend import recommend_gap
+    from plan2pcd.recipe.model import recipe_from
+    from plan2pcd.simulation.scene import load_scene
+
+    the_recipe = recipe_from(
+        drawing, recipe, metres_per_pixel=metres_per_pixel, dpi=dpi, drawing_scale=drawing_scale,
+        pairs=[parse_pair(p) for p in pair] if pair else None,
+        origin_px=tuple(floats(origin, 2, "--origin as X,Y in pixels")) if origin else None, walls=walls,
+    )  # fmt: skip
+    cand = tuple(floats(gaps, len(gaps.split(",")), "--gaps as G1,G2,... metres"))
+    rec = recommend_gap(the_recipe, load_scene(scene) if scene else None, cand, seed=seed)
+    if json_out:
+        print_json(rec.to_dict())
+        return
+    typer.echo(rec.table())
+    typer.echo(f"recommended gap: {rec.gap_m:g} m (by median pose error over {rec.scans} simulated VLP-16 scans)")
+
+

@@ -1,0 +1,232 @@
+"""Drawing cleanup: from an image array to a mask of wall ink.
+
+Pure functions over numpy arrays: ``(H, W)`` uint8 grey images or ``(H, W, 3)`` uint8 BGR images in,
+``(H, W)`` uint8 masks (1 = wall ink, 0 = free) out. Nothing here opens a file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from plan2pcd.errors import DrawingError, ParameterError
+from plan2pcd.modes import Binarization, WallMode
+from plan2pcd.recipe.model import Preprocess
+
+Mask = npt.NDArray[np.uint8]
+Rect = tuple[int, int, int, int]
+__all__ = [
+    "Binarization",
+    "WallMode",
+    "binarize",
+    "check_wall_fraction",
+    "clear_regions",
+    "outline",
+    "parse_colour",
+    "remove_small_components",
+    "remove_thin_strokes",
+    "select_colour",
+    "to_grey",
+    "wall_mask",
+]
+
+
+def to_grey(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """A BGR or grey uint8 image as a grey ``(H, W)`` uint8 image."""
+    if image.ndim == 2:
+        return image
+    return np.asarray(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
+
+
+def binarize(
+    grey: npt.NDArray[np.uint8],
+    method: Binarization = Binarization.OTSU,
+    *,
+    threshold: int | None = None,
+    block_size_px: int = 51,
+    adaptive_offset: float = 10.0,
+    invert: bool = False,
+) -> Mask:
+    """Ink mask of a grey image: dark pixels are ink (light ones with ``invert``).
+
+    ``FIXED`` takes pixels darker than ``threshold`` (0-255); ``OTSU`` picks that threshold from the histogram;
+    ``ADAPTIVE`` compares each pixel with the Gaussian-weighted mean of its ``block_size_px`` neighbourhood
+    minus ``adaptive_offset``, for photos with uneven light.
+    """
+    if grey.ndim != 2 or grey.dtype != np.uint8:
+        raise ParameterError(f"binarize expects a (H, W) uint8 image, got shape {grey.shape} {grey.dtype}")
+    polarity = cv2.THRESH_BINARY if invert else cv2.THRESH_BINARY_INV
+    if method is Binarization.FIXED:
+        if threshold is None or not 0 <= threshold <= 255:
+            raise ParameterError(f"fixed binarization needs a threshold from 0 to 255, got {threshold}")
+        # THRESH_BINARY_INV marks grey <= threshold; "darker than threshold" means grey < threshold.
+        level = threshold - 1 if not invert else threshold
+        _, mask = cv2.threshold(grey, level, 1, polarity)
+    elif method is Binarization.OTSU:
+        if int(grey.min()) == int(grey.max()):
+            _raise_uniform(grey)
+        _, mask = cv2.threshold(grey, 0, 1, polarity | cv2.THRESH_OTSU)
+    elif method is Binarization.ADAPTIVE:
+        if block_size_px < 3 or block_size_px % 2 == 0:
+            raise ParameterError(f"adaptive block size must be an odd number of pixels >= 3, got {block_size_px}")
+        adaptive_polarity = cv2.THRESH_BINARY if invert else cv2.THRESH_BINARY_INV
+        mask = cv2.adaptiveThreshold(
+            grey, 1, cv2.ADAPTIVE_THRESH_GAUSSIAN_C, adaptive_polarity, block_size_px, adaptive_offset
+        )
+    else:  # pragma: no cover - exhaustive over the enum
+        raise ParameterError(f"unknown binarization {method!r}")
+    return np.asarray(mask, dtype=np.uint8)
+
+
+def _raise_uniform(grey: npt.NDArray[np.uint8]) -> None:
+    level = int(grey.flat[0])
+    what = "all black" if level < 128 else "all white" if level > 127 else "uniform"
+    raise DrawingError(
+        f"the drawing is {what} (every pixel has grey level {level}): expected dark wall ink on light paper"
+    )
+
+
+def parse_colour(text: str) -> tuple[int, int, int]:
+    """``"#RRGGBB"``, ``"RRGGBB"`` or ``"R,G,B"`` as an (R, G, B) tuple."""
+    t = text.strip()
+    try:
+        if "," in t:
+            parts = [int(p) for p in t.split(",")]
+        else:
+            h = t.lstrip("#")
+            if len(h) != 6:
+                raise ValueError
+            parts = [int(h[i : i + 2], 16) for i in (0, 2, 4)]
+    except ValueError:
+        parts = []
+    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
+        raise ParameterError(f"expected a colour as #RRGGBB or R,G,B with values 0-255, got {text!r}")
+    return (parts[0], parts[1], parts[2])
+
+
+def select_colour(image_bgr: npt.NDArray[np.uint8], rgb: tuple[int, int, int], tolerance: float) -> Mask:
+    """Pixels whose colour lies within ``tolerance`` (Euclidean distance in RGB, 0-442) of ``rgb``."""
+    if image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
+        raise ParameterError(f"wall colour selection needs a colour image, got shape {image_bgr.shape}")
+    if tolerance < 0:
+        raise ParameterError(f"colour tolerance must be >= 0, got {tolerance}")
+    target = np.array([rgb[2], rgb[1], rgb[0]], dtype=np.float32)
+    mask = np.zeros(image_bgr.shape[:2], dtype=np.uint8)
+    limit = np.float32(tolerance) ** 2
+    # Row blocks keep the float copy small on very large drawings.
+    step = max(1, (1 << 24) // max(1, image_bgr.shape[1] * 3))
+    for r0 in range(0, image_bgr.shape[0], step):
+        block = image_bgr[r0 : r0 + step].astype(np.float32) - target
+        mask[r0 : r0 + step] = np.einsum("ijk,ijk->ij", block, block) <= limit
+    return mask
+
+
+def remove_small_components(mask: Mask, min_area_px: int) -> Mask:
+    """Drop 8-connected ink components of fewer than ``min_area_px`` pixels (text, symbols)."""
+    if min_area_px <= 1:
+        return mask
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
+    keep = stats[:, cv2.CC_STAT_AREA] >= min_area_px
+    keep[0] = False
+    if keep[1:].all():
+        return mask
+    return np.asarray(keep[labels], dtype=np.uint8)
+
+
+def remove_thin_strokes(mask: Mask, min_thickness_px: int) -> Mask:
+    """Morphological opening: ink thinner than ``min_thickness_px`` (dimension lines, hatching) goes."""
+    if min_thickness_px <= 1:
+        return mask
+    k = min_thickness_px
+    kernel = np.ones((k, k), dtype=np.uint8)
+    # An opening by a k x k square. The dilation uses the mirrored anchor of the erosion, so that even k do not
+    # shift the ink by a pixel (as cv2.morphologyEx does with an even kernel).
+    a = (k - 1) // 2
+    eroded = cv2.erode(mask, kernel, anchor=(a, a), borderType=cv2.BORDER_REPLICATE)
+    b = k - 1 - a
+    return np.asarray(
+        cv2.dilate(eroded, kernel, anchor=(b, b), borderType=cv2.BORDER_CONSTANT, borderValue=0), dtype=np.uint8
+    )
+
+
+def clear_regions(mask: Mask, regions: Sequence[Rect], offset: tuple[int, int] = (0, 0)) -> Mask:
+    """Set to free space every rectangle ``(x0, y0, x1, y1)`` (pixels, end exclusive, in the frame of the
+    full drawing; ``offset`` is where ``mask`` starts in that frame)."""
+    if not regions:
+        return mask
+    out = mask.copy()
+    ox, oy = offset
+    h, w = mask.shape
+    for x0, y0, x1, y1 in regions:
+        c0, c1 = max(0, x0 - ox), min(w, x1 - ox)
+        r0, r1 = max(0, y0 - oy), min(h, y1 - oy)
+        if c1 > c0 and r1 > r0:
+            out[r0:r1, c0:c1] = 0
+    return out
+
+
+def outline(mask: Mask) -> Mask:
+    """Ink pixels with a 4-connected neighbour in free space: the boundary between wall and free space.
+
+    Pixels at the edge of the image count as boundary only where free space touches them, so a wall cut by
+    the image edge keeps no false face there.
+    """
+    padded = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    kernel = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+    eroded = cv2.erode(padded, kernel)[1:-1, 1:-1]
+    return np.asarray(mask & (1 - eroded), dtype=np.uint8)
+
+
+def check_wall_fraction(mask: Mask, max_fraction: float = 0.9) -> int:
+    """Number of ink pixels; a :class:`DrawingError` when there are none or nearly every pixel is ink."""
+    count = int(cv2.countNonZero(mask))
+    if count == 0:
+        raise DrawingError(
+            "no wall pixels found in the drawing: expected dark wall ink on light paper "
+            "(check the threshold, --invert, --wall-color, --ignore and --crop)"
+        )
+    fraction = count / mask.size
+    if fraction > max_fraction:
+        raise DrawingError(
+            f"{fraction:.0%} of the drawing was taken as wall: expected dark walls on light paper "
+            "(is the image inverted? try --invert or a fixed --threshold)"
+        )
+    return count
+
+
+def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, int] = (0, 0)) -> Mask:
+    """The wall-ink mask of a (cropped) drawing by a recipe's preprocessing section.
+
+    A :class:`DrawingError` when no ink is left; when a filter removed the last of it, the message names that
+    filter and what it had left to remove.
+    """
+    if pre.wall_color is not None:
+        mask = select_colour(image, pre.wall_color, pre.color_tolerance)
+        found = "ink of the wall colour"
+    else:
+        mask = binarize(
+            to_grey(image),
+            Binarization(pre.binarization),
+            threshold=pre.threshold,
+            block_size_px=pre.block_size_px,
+            adaptive_offset=pre.adaptive_offset,
+            invert=pre.invert,
+        )
+        found = "ink"
+    steps: list[tuple[str, Callable[[Mask], Mask]]] = [
+        ("--ignore", lambda m: clear_regions(m, pre.ignore, offset)),
+        (f"--min-thickness {pre.min_thickness_px}", lambda m: remove_thin_strokes(m, pre.min_thickness_px)),
+        (f"--min-area {pre.min_area_px}", lambda m: remove_small_components(m, pre.min_area_px)),
+    ]
+    for name, step in steps:
+        before = int(cv2.countNonZero(mask))
+        mask = step(mask)
+        if before and not cv2.countNonZero(mask):
+            raise DrawingError(
+                f"{name} removed every wall pixel ({before:,} px of {found} before it): "
+                "expected some ink to remain; lower the value or drop the option"
+            )
+    return mask

@@ -1,0 +1,234 @@
+"""``--walls survey``: the map a LiDAR would make of the drawing's own extruded model.
+
+A map made the paper's way holds surfaces no LiDAR sees (both faces of every wall, the inside of filled walls)
+and lacks the floor, so NDT's voxel Gaussians sit off the surfaces that scans hit. Here the drawing's walls are
+extruded to the recipe's height over a floor (and under a ceiling when one is given), a virtual LiDAR is placed
+on a grid of poses in the building's free space, and the points its rays hit are voxel filtered to the gap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from plan2pcd.drawing.extrude import interior_cells
+from plan2pcd.errors import DrawingError
+from plan2pcd.geometry.calibration import PixelToMap
+from plan2pcd.geometry.transforms import matrix_from_xyzrpy, transform_points
+from plan2pcd.localization.ndt import voxel_filter
+from plan2pcd.recipe.model import BuildRecipe
+from plan2pcd.simulation.lidar import load_lidar
+from plan2pcd.simulation.raycast import Raycaster
+from plan2pcd.simulation.scene import box_mesh as _box_mesh
+from plan2pcd.validation import revised
+
+FloatArray = npt.NDArray[np.float64]
+MODEL_CELL_M = 0.05  # the extruded model's resolution
+
+
+def wall_model(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], z0: float, z1: float,
+               ceiling: float | None) -> tuple[FloatArray, npt.NDArray[np.int64], FloatArray, float]:  # fmt: skip
+    """Triangles of the walls (runs of wall cells along rows, extruded from ``z0`` to ``z1``), the floor and
+    the ceiling; also the occupancy grid (cells of ``cell`` pixels) the model was made from."""
+
+    mpp = to_map.metres_per_pixel
+    cell = max(1, round(MODEL_CELL_M / mpp))
+    h, w = mask.shape
+    gh, gw = -(-h // cell), -(-w // cell)
+    padded = np.zeros((gh * cell, gw * cell), dtype=np.uint8)
+    padded[:h, :w] = mask
+    occ = padded.reshape(gh, cell, gw, cell).max(axis=(1, 3))
+    verts, faces = [], []
+    n = 0
+    for r in range(gh):
+        row = np.concatenate([[0], occ[r], [0]]).astype(np.int8)
+        edges = np.flatnonzero(np.diff(row))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            v, f = _box_mesh(a * cell, r * cell, z0, b * cell, (r + 1) * cell, z1)
+            verts.append(v)
+            faces.append(f + n)
+            n += len(v)
+    if not verts:
+        raise DrawingError("no walls to survey")
+    v = np.concatenate(verts)
+    uv = v[:, :2] + np.asarray(offset, dtype=np.float64)
+    v[:, :2] = to_map.apply(uv)
+    f = np.concatenate(faces)
+    # The floor and the ceiling: one slab each over the drawing's extent (and a margin).
+    corners = to_map.apply(np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64) + np.asarray(offset))
+    lo, hi = corners.min(axis=0) - 5.0, corners.max(axis=0) + 5.0
+    slabs = [(z0 - 0.05, z0)] + ([(ceiling, ceiling + 0.05)] if ceiling is not None else [])
+    for za, zb in slabs:
+        bv, bf = _box_mesh(lo[0], lo[1], za, hi[0], hi[1], zb)
+        f = np.concatenate([f, bf + len(v)])
+        v = np.concatenate([v, bv])
+    return v, f, occ.astype(np.float64), float(cell)
+
+
+@dataclass
+class SurveyPlan:
+    """Where the virtual LiDAR goes: the free space it surveys, the rooms in it, and the poses."""
+
+    poses_xy: FloatArray  # (P, 2) map metres
+    inside: npt.NDArray[np.bool_]  # free cells surveyed (grid of the model)
+    enclosed: npt.NDArray[np.bool_]  # free cells a survey should see: enclosed by the walls, or surveyed
+    rooms: npt.NDArray[np.int32]  # room label of each inside cell (0: not inside)
+    room_count: int
+    rooms_without_pose: list[int]  # labels of rooms too small or narrow for a pose
+
+
+def _rooms(inside: npt.NDArray[np.bool_], dist_m: FloatArray, door_m: float) -> tuple[npt.NDArray[np.int32], int]:
+    """Rooms of the free space: what stays connected once openings up to ``door_m`` wide are cut (cells nearer
+    than half of it to a wall are left out), each cell then given to the room of its nearest core cell."""
+    core = (inside & (dist_m > door_m / 2)).astype(np.uint8)
+    count, labels = cv2.connectedComponents(core, connectivity=4)
+    if count <= 1:  # nothing wider than a door: the whole free space is one room
+        return inside.astype(np.int32), int(inside.any())
+    from scipy import ndimage
+
+    _, (iy, ix) = ndimage.distance_transform_edt(core == 0, return_indices=True)
+    rooms = np.where(inside, labels[iy, ix], 0).astype(np.int32)
+    return rooms, count - 1
+
+
+def survey_plan(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tuple[int, int], spacing_m: float,
+                clearance_m: float, close_m: float, seeds_m: list[tuple[float, float]] | None = None,
+                door_m: float = 1.0, min_clearance_m: float = 0.25) -> SurveyPlan:  # fmt: skip
+    """LiDAR poses on a grid in the building's free space, ``clearance_m`` from any wall, and one more in every
+    room the grid misses (at the room's point farthest from its walls, if that is ``min_clearance_m`` clear).
+
+    With ``seeds_m`` (map points), the free space is the parts of the drawing's free space that hold a seed (an
+    open plan, or one hall of several); otherwise everything the outside cannot reach once openings up to
+    ``close_m`` are closed. Rooms are the parts of it joined by openings up to ``door_m`` wide."""
+    occ8 = (occ > 0).astype(np.uint8)
+    cell_m = cell_px * to_map.metres_per_pixel
+    dist = cv2.distanceTransform((occ8 == 0).astype(np.uint8), cv2.DIST_L2, 5) * cell_m
+    if seeds_m:
+        _, labels = cv2.connectedComponents((occ8 == 0).astype(np.uint8), connectivity=4)
+        uv = to_map.inverse(np.asarray(seeds_m, dtype=np.float64)) - np.asarray(offset, dtype=np.float64)
+        ij = np.floor(uv / cell_px).astype(np.int64)
+        ok = (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < occ8.shape[1]) & (ij[:, 1] < occ8.shape[0])
+        if not ok.all():
+            bad = np.asarray(seeds_m)[~ok][0]
+            raise DrawingError(f"survey seed ({bad[0]:g}, {bad[1]:g}) m lies outside the drawing")
+        hit = labels[ij[:, 1], ij[:, 0]]
+        if (hit == 0).any() or (occ8[ij[:, 1], ij[:, 0]] > 0).any():
+            bad = np.asarray(seeds_m)[(hit == 0) | (occ8[ij[:, 1], ij[:, 0]] > 0)][0]
+            raise DrawingError(f"survey seed ({bad[0]:g}, {bad[1]:g}) m lies in a wall")
+        inside = np.isin(labels, hit)
+        enclosed = inside | interior_cells(occ8, max(1, round(close_m / cell_m)))
+    else:
+        inside = enclosed = interior_cells(occ8, max(1, round(close_m / cell_m)))
+    rooms, count = _rooms(inside, dist, door_m)
+    free = inside & (dist >= clearance_m)
+    step = max(1, round(spacing_m / cell_m))
+    rows, cols = np.nonzero(free)
+    on_grid = (rows % step == step // 2) & (cols % step == step // 2)
+    rows, cols = rows[on_grid], cols[on_grid]
+    with_pose = set(np.unique(rooms[rows, cols]).tolist())
+    missing = []
+    for label in range(1, count + 1):
+        if label in with_pose:
+            continue
+        room_dist = np.where(rooms == label, dist, 0.0)
+        r, c = np.unravel_index(int(np.argmax(room_dist)), room_dist.shape)
+        if room_dist[r, c] >= min_clearance_m:  # a small room: one pose where it is widest
+            rows, cols = np.append(rows, r), np.append(cols, c)
+        elif (rooms == label).any():
+            missing.append(label)
+    uv = (np.stack([cols, rows], axis=1) + 0.5) * cell_px + np.asarray(offset, dtype=np.float64)
+    return SurveyPlan(to_map.apply(uv), inside, enclosed, rooms, count, missing)
+
+
+def survey_poses(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tuple[int, int], spacing_m: float,
+                 clearance_m: float, close_m: float,
+                 seeds_m: list[tuple[float, float]] | None = None) -> FloatArray:  # fmt: skip
+    """(x, y) of the LiDAR poses of :func:`survey_plan`."""
+    return survey_plan(occ, cell_px, to_map, offset, spacing_m, clearance_m, close_m, seeds_m).poses_xy
+
+
+def wall_coverage(occ: FloatArray, inside: npt.NDArray[np.bool_], hits_cells: npt.NDArray[np.int64]) -> float:
+    """The share of wall faces that face the free space ``inside`` (wall cells with a 4-neighbour there) and
+    have a ray hit within one cell; ``hits_cells``: (row, col) of the wall hits."""
+    occ8 = (occ > 0).astype(np.uint8)
+    near_inside = cv2.dilate(inside.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)))
+    faces = (occ8 > 0) & (near_inside > 0)
+    if not faces.any():
+        return 0.0
+    seen = np.zeros(occ8.shape, dtype=np.uint8)
+    h, w = occ8.shape
+    ok = (hits_cells[:, 0] >= 0) & (hits_cells[:, 1] >= 0) & (hits_cells[:, 0] < h) & (hits_cells[:, 1] < w)
+    seen[hits_cells[ok, 0], hits_cells[ok, 1]] = 1
+    seen = cv2.dilate(seen, np.ones((3, 3), np.uint8))
+    return float((faces & (seen > 0)).sum() / faces.sum())
+
+
+@dataclass
+class SurveyResult:
+    """The survey map's points and how well the survey saw the drawing's walls."""
+
+    points: FloatArray
+    poses_xy: FloatArray
+    coverage: float  # share of the wall faces around enclosed (or seeded) free space that rays hit
+    rooms: int
+    rooms_missed: list[dict[str, float]]  # rooms no pose could be placed in: centre (x, y) m and area m2
+    figures: dict[str, Any]
+
+
+def survey_points(
+    mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe
+) -> SurveyResult:
+    """The survey map's points and what was measured making them. A survey that saw less than the recipe's
+    ``survey_min_coverage`` of the walls stops with a :class:`DrawingError` unless ``survey_accept_partial``."""
+    s, e = recipe.sampling, recipe.extrusion
+    v, f, occ, cell = wall_model(mask, to_map, offset, e.z_min_m, e.height_m, e.ceiling_m)
+    plan = survey_plan(occ, cell, to_map, offset, s.survey_spacing_m, s.survey_clearance_m, s.survey_close_m,
+                       s.survey_seeds_m)  # fmt: skip
+    xy = plan.poses_xy
+    if len(xy) == 0:
+        raise DrawingError(
+            f"no free space {s.survey_clearance_m:g} m from the walls inside the building to survey from "
+            "(an open plan? give a point of it with --survey-seed X,Y; or lower the clearance or the spacing)"
+        )
+    lidar = revised(load_lidar(s.survey_lidar), range_noise_m=0.0)
+    rc = Raycaster((v, f), lidar)
+    poses = [matrix_from_xyzrpy(x, y, e.z_min_m + s.survey_height_m, 0.0, 0.0, 0.0) for x, y in xy]
+    rng = np.random.default_rng(s.seed)
+    parts = [
+        transform_points(t, pts.astype(np.float64)) for t, (pts, _) in zip(poses, rc.scans(poses, rng), strict=True)
+    ]
+    pts = np.concatenate(parts)
+    keep = pts[:, 2] <= e.height_m + 1e-6  # nothing above the walls (when there is no ceiling: nothing there)
+    out = voxel_filter(pts[keep], s.gap_m)
+    on_walls = pts[(pts[:, 2] > e.z_min_m + 0.05) & (pts[:, 2] < e.height_m - 0.05)]
+    uv = to_map.inverse(on_walls[:, :2]) - np.asarray(offset, dtype=np.float64)
+    cells = np.floor(uv[:, ::-1] / cell).astype(np.int64)  # (row, col)
+    coverage = wall_coverage(occ, plan.enclosed, cells)
+    cell_m = cell * to_map.metres_per_pixel
+    missed = []
+    for label in plan.rooms_without_pose:
+        rr, cc = np.nonzero(plan.rooms == label)
+        centre = to_map.apply(np.array([[cc.mean() + 0.5, rr.mean() + 0.5]]) * cell + np.asarray(offset))[0]
+        missed.append({"x": round(float(centre[0]), 2), "y": round(float(centre[1]), 2),
+                       "area_m2": round(len(rr) * cell_m**2, 2)})  # fmt: skip
+    figures = {"survey_poses": len(poses), "model_triangles": len(f), "rays_hit": int(keep.sum()),
+               "survey_rooms": plan.room_count, "survey_coverage": round(coverage, 4),
+               "survey_rooms_missed": missed, "survey_partial_accepted": False}  # fmt: skip
+    if coverage < s.survey_min_coverage:
+        where = ""
+        if missed:
+            where = f"; {len(missed)} room(s) too small for a pose, the largest near ({missed[0]['x']:g}, " \
+                    f"{missed[0]['y']:g}) m"  # fmt: skip
+        if not s.survey_accept_partial:
+            raise DrawingError(
+                f"the survey saw {coverage:.0%} of the walls around the building's free space (at least "
+                f"{s.survey_min_coverage:.0%} expected){where}: give a point of the missing part with "
+                "--survey-seed X,Y (or a smaller --survey-spacing or --survey-clearance), or --accept-partial "
+                "to build the partial map"
+            )
+        figures["survey_partial_accepted"] = True
+    return SurveyResult(out, xy, coverage, plan.room_count, missed, figures)

@@ -1,0 +1,123 @@
+"""Preview pictures: what was taken as wall and the map points over the drawing; a scan before and after its
+placement; the differences between two maps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from plan2pcd.drawing.cleanup import to_grey
+from plan2pcd.edits.diff import MapDiff
+from plan2pcd.errors import OutputError
+from plan2pcd.geometry.calibration import PixelToMap
+from plan2pcd.geometry.transforms import transform_points
+from plan2pcd.io.figures import pyplot, write_figure
+from plan2pcd.io.outputs import write_atomic
+
+FloatArray = npt.NDArray[np.float64]
+MAX_SIDE_PX = 2400
+WALL_BGR = (40, 40, 230)  # red: pixels taken as wall
+POINT_BGR = (200, 120, 0)  # blue: 2D map points
+POSE_BGR = (40, 160, 40)  # green: the survey's LiDAR poses
+
+
+def render_build_preview(
+    image: npt.NDArray[np.uint8],
+    wall_mask: npt.NDArray[np.uint8] | None,
+    wall_points_xy: FloatArray,
+    pixel_to_map: PixelToMap,
+    crop_offset_px: tuple[int, int] = (0, 0),
+    survey_poses_xy: FloatArray | None = None,
+) -> npt.NDArray[np.uint8]:
+    """A BGR picture: the drawing faded, wall pixels in red, the map's 2D points as blue dots, the survey's
+    LiDAR poses as green crosses. Pure."""
+    grey = to_grey(image)
+    wall = wall_mask if wall_mask is not None else np.zeros_like(grey)
+    f = min(1.0, MAX_SIDE_PX / max(grey.shape))
+    if f < 1.0:
+        size = (max(1, round(grey.shape[1] * f)), max(1, round(grey.shape[0] * f)))
+        grey = cv2.resize(grey, size, interpolation=cv2.INTER_AREA)
+        wall = cv2.resize(wall * 255, size, interpolation=cv2.INTER_AREA)
+    mask = wall > 0
+    faded = (160 + grey.astype(np.uint16) * 95 // 255).astype(np.uint8)
+    canvas = cv2.cvtColor(faded, cv2.COLOR_GRAY2BGR)
+    canvas[mask] = WALL_BGR
+    uv = pixel_to_map.inverse(wall_points_xy) - np.asarray(crop_offset_px, dtype=np.float64)
+    px = np.floor(uv * f).astype(np.int64)
+    h, w = canvas.shape[:2]
+    ok = (px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)
+    px = px[ok]
+    for du in (0, 1):
+        for dv in (0, 1):
+            canvas[np.clip(px[:, 1] + dv, 0, h - 1), np.clip(px[:, 0] + du, 0, w - 1)] = POINT_BGR
+    if survey_poses_xy is not None and len(survey_poses_xy):
+        size = max(4, round(max(canvas.shape[:2]) / 200))
+        uvp = (pixel_to_map.inverse(survey_poses_xy) - np.asarray(crop_offset_px, dtype=np.float64)) * f
+        for u, v in np.round(uvp).astype(np.int64).tolist():
+            cv2.drawMarker(canvas, (u, v), POSE_BGR, cv2.MARKER_CROSS, size, max(1, size // 4))
+    return np.asarray(canvas, dtype=np.uint8)
+
+
+def write_build_preview(
+    path: str | Path,
+    image: npt.NDArray[np.uint8],
+    wall_mask: npt.NDArray[np.uint8] | None,
+    wall_points_xy: FloatArray,
+    pixel_to_map: PixelToMap,
+    crop_offset_px: tuple[int, int],
+    force: bool,
+    survey_poses_xy: FloatArray | None = None,
+) -> None:
+    """Write the build preview as PNG, atomically."""
+    ok, buf = cv2.imencode(".png", render_build_preview(image, wall_mask, wall_points_xy, pixel_to_map,
+                                                        crop_offset_px, survey_poses_xy))  # fmt: skip
+    if not ok:  # pragma: no cover - OpenCV failure
+        raise OutputError(f"cannot encode the preview {path}")
+    write_atomic(Path(path), buf.tobytes(), force)
+
+
+def write_diff_preview(path: str | Path, old: FloatArray, diff: MapDiff, force: bool) -> None:
+    """A top view: unchanged points grey, removed red, added green."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(10, 7), constrained_layout=True)
+    step = max(1, len(old) // 200_000)
+    ax.scatter(old[::step, 0], old[::step, 1], s=0.5, c="0.75", label="map")
+    if diff.removed:
+        ax.scatter(
+            diff.removed_points[:, 0], diff.removed_points[:, 1], s=2, c="tab:red", label=f"removed ({diff.removed:,})"
+        )
+    if diff.added:
+        ax.scatter(
+            diff.added_points[:, 0], diff.added_points[:, 1], s=2, c="tab:green", label=f"added ({diff.added:,})"
+        )
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("map differences, top view")
+    ax.legend(loc="upper right", markerscale=6)
+    write_figure(path, fig, force)
+
+
+def write_merge_preview(path: str | Path, map_points: FloatArray, scan: FloatArray, T_map_scan_init: FloatArray,
+                        T_map_scan: FloatArray, force: bool) -> None:  # fmt: skip
+    """Top and side views of the scan (red) over the map (grey), before and after refinement."""
+    plt = pyplot()
+    before, after = transform_points(T_map_scan_init, scan), transform_points(T_map_scan, scan)
+    lo = np.minimum(before.min(axis=0), after.min(axis=0)) - 2.0
+    hi = np.maximum(before.max(axis=0), after.max(axis=0)) + 2.0
+    near = map_points[np.all((map_points[:, :2] >= lo[:2]) & (map_points[:, :2] <= hi[:2]), axis=1)]
+    fig, axes = plt.subplots(2, 2, figsize=(12, 9), constrained_layout=True)
+    for col, (pts, title) in enumerate(((before, "before refinement"), (after, "after refinement"))):
+        for row, (i, j, label) in enumerate(((0, 1, "top view (x, y)"), (0, 2, "side view (x, z)"))):
+            ax = axes[row, col]
+            ax.scatter(near[:, i], near[:, j], s=1, c="0.6", label="map")
+            ax.scatter(pts[:, i], pts[:, j], s=1, c="tab:red", label="scan")
+            ax.set_title(f"{label}, {title}")
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("y [m]" if j == 1 else "z [m]")
+            ax.set_aspect("equal")
+    axes[0, 0].legend(loc="upper right", markerscale=8)
+    write_figure(path, fig, force)

@@ -1,0 +1,139 @@
+"""Writing files safely: atomically, and never over an existing file unless asked to."""
+
+from __future__ import annotations
+
+import contextlib
+import fnmatch
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+
+from plan2pcd.errors import OutputError
+
+
+def check_writable(paths: Iterable[Path], force: bool) -> None:
+    """Refuse before any work is done: an output that exists (without ``force``) or whose folder is missing
+    or unwritable."""
+    for path in paths:
+        if str(path) in ("", "."):
+            raise OutputError("expected an output file name, got an empty name (or the current folder)")
+        if path.is_dir():
+            raise OutputError(f"expected an output file name, got a directory: {path}")
+        if path.exists() and not path.is_file():  # a device, a FIFO, a socket: never replaced by a file
+            raise OutputError(f"expected an output file name, got {path}, which exists and is not a regular file")
+        if path.exists() and not force:
+            raise OutputError(f"{path} exists; use --force to overwrite it")
+        parent = path.parent if str(path.parent) else Path(".")
+        if not parent.is_dir():
+            raise OutputError(f"cannot write {path}: folder {parent} does not exist")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise OutputError(f"cannot write {path}: folder {parent} is not writable")
+
+
+def check_results_folder(folder: Path, force: bool) -> None:
+    """A folder for a run's results: new, empty, or (with ``force``) one whose files may be overwritten; an
+    existing file where the folder should be is refused."""
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"expected an output folder, got a file: {folder}")
+    if folder.is_dir() and any(folder.iterdir()) and not force:
+        raise OutputError(f"{folder} holds earlier results; use --force to overwrite them")
+    parent = folder.parent if str(folder.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"cannot write {folder}: folder {parent} does not exist")
+
+
+def write_atomic(path: Path, data: bytes, force: bool) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename, so that a reader
+    sees the old file or the whole new one, and a failure leaves nothing behind."""
+    check_writable([path], force)
+    parent = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        if not force and path.exists():
+            raise OutputError(f"{path} appeared while it was being written; use --force to overwrite it")
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException as exc:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def staged_folder(folder: str | Path, force: bool, owns: Sequence[str] = ()) -> Iterator[Path]:
+    """Write a folder whole or not at all: the body writes into a temporary folder beside ``folder``, which
+    replaces it when the body ends; on any error (or an interrupt) the temporary folder is removed.
+
+    A folder that exists and is not empty is refused unless ``force``; with ``force`` it is replaced only if
+    everything in it is what this command writes (``owns``: glob patterns of paths relative to the folder, such
+    as ``"tiles/*.pcd"``), so that no other file (an input, notes, another tool's output) is ever deleted. The
+    new folder and its files get the user's umask."""
+    folder = Path(folder)
+    tmp = _prepare_folder(folder, force, owns)
+    try:
+        yield tmp
+        _commit_folder(tmp, folder)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _foreign(folder: Path, owns: Sequence[str]) -> Path | None:
+    """The first entry of ``folder`` (depth first, sorted) that no pattern of ``owns`` covers."""
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder).as_posix()
+        if any(fnmatch.fnmatchcase(rel, pat) for pat in owns):
+            continue
+        if path.is_dir() and not path.is_symlink() and any(pat.startswith(rel + "/") for pat in owns):
+            continue  # a folder this command writes into; its entries are checked one by one
+        return path
+    return None
+
+
+def _prepare_folder(folder: Path, force: bool, owns: Sequence[str] = ()) -> Path:
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"expected an output folder, got a file: {folder}")
+    if folder.is_dir() and any(folder.iterdir()):
+        if not force:
+            raise OutputError(f"{folder} exists and is not empty; use --force to replace it")
+        other = _foreign(folder, owns)
+        if other is not None:
+            raise OutputError(
+                f"{folder} holds {other.relative_to(folder)}, which this command does not write: expected an empty "
+                "folder or one this command wrote; move that file away or choose another folder (nothing deleted)"
+            )
+    parent = folder.parent if str(folder.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"cannot write {folder}: folder {parent} does not exist")
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=parent))
+    except OSError as exc:
+        raise OutputError(f"cannot write {folder}: {exc.strerror or exc}") from None
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it 0700: others (a ROS container's user) could not read it
+    return tmp
+
+
+def _commit_folder(tmp: Path, folder: Path) -> None:
+    if folder.exists():
+        old = folder.with_name(f".{folder.name}.old")
+        if old.exists():
+            shutil.rmtree(old)
+        folder.rename(old)
+        tmp.rename(folder)
+        shutil.rmtree(old)
+    else:
+        tmp.rename(folder)

@@ -1,0 +1,158 @@
+"""A drawing's map points by its recipe: read the drawing, find the wall ink, sample, scale and extrude.
+
+The first half of ``build_map``, without the recorded edits and without writing anything; a drawing update of
+a region replays through it too.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from plan2pcd.drawing.cleanup import check_wall_fraction, outline, wall_mask
+from plan2pcd.drawing.extrude import extrude, interior_cells, z_levels
+from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
+from plan2pcd.drawing.survey import survey_points
+from plan2pcd.errors import InputError
+from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
+from plan2pcd.io.images import DrawingInfo, file_sha256, probe, read_drawing
+from plan2pcd.modes import WallMode
+from plan2pcd.recipe.files import drawing_frame
+from plan2pcd.recipe.model import BuildRecipe
+
+FloatArray = npt.NDArray[np.float64]
+Progress = Callable[[str], None]
+
+
+@dataclass
+class DrawingPoints:
+    """The points a drawing gives by its recipe, and what was found on the way."""
+
+    points: FloatArray  # (N, 3) metres, map frame, float32-exact
+    wall_points_xy: FloatArray  # (M, 2) wall points before extrusion
+    pixel_to_map: PixelToMap
+    scale: ScaleResult
+    wall_mask: npt.NDArray[np.uint8]  # what was taken as wall, in the cropped drawing
+    crop_px: tuple[int, int, int, int]
+    info: DrawingInfo
+    drawing_sha256: str
+    image: npt.NDArray[np.uint8]  # the cropped drawing, for previews
+    wall_pixels: int
+    figures: dict[str, Any] = field(default_factory=dict)
+    survey_poses_xy: FloatArray = field(default_factory=lambda: np.empty((0, 2)))  # --walls survey: LiDAR poses
+
+
+class StepTimer:
+    """Times named steps and tells a progress callback when each starts."""
+
+    def __init__(self, progress: Progress | None = None) -> None:
+        self.progress = progress
+        self.timings_s: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        if self.progress is not None:
+            self.progress(name)
+        t0 = time.perf_counter()
+        yield
+        self.timings_s[name] = round(time.perf_counter() - t0, 4)
+
+
+@dataclass
+class DrawingWalls:
+    """A drawing's wall ink by its recipe, and the drawing's frame in the map."""
+
+    image: npt.NDArray[np.uint8]  # the cropped drawing
+    wall_mask: npt.NDArray[np.uint8]  # what was taken as wall, in the cropped drawing
+    wall_pixels: int
+    pixel_to_map: PixelToMap
+    scale: ScaleResult
+    crop_px: tuple[int, int, int, int]
+    info: DrawingInfo
+    drawing_sha256: str
+
+
+def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingWalls:
+    """Read the recipe's drawing (checked against its recorded hash) and find its wall ink."""
+    step = step or StepTimer()
+    drawing = Path(recipe.drawing)
+    with step("read"):
+        info = probe(drawing)
+        digest = file_sha256(drawing)
+        if recipe.drawing_sha256 is not None and recipe.drawing_sha256 != digest:
+            raise InputError(
+                f"{drawing} has changed since the recipe was written (sha256 {digest[:12]}..., "
+                f"the recipe says {recipe.drawing_sha256[:12]}...)"
+            )
+        to_map, scale, crop = drawing_frame(recipe, info.width, info.height)
+        x0, y0, x1, y1 = crop
+        image = read_drawing(drawing, colour=recipe.preprocess.wall_color is not None)[y0:y1, x0:x1]
+    with step("walls"):
+        mask = wall_mask(image, recipe.preprocess, offset=(x0, y0))
+        wall_pixels = check_wall_fraction(mask)
+    return DrawingWalls(image, mask, wall_pixels, to_map, scale, crop, info, digest)
+
+
+def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingPoints:
+    """The map points of the recipe's drawing (no recorded edits applied)."""
+    step = step or StepTimer()
+    walls = drawing_walls(recipe, step)
+    mask, to_map, scale, (x0, y0, _, _) = walls.wall_mask, walls.pixel_to_map, walls.scale, walls.crop_px
+    surface = outline(mask) if recipe.sampling.walls is WallMode.OUTLINE else mask
+    gap = recipe.sampling.gap_m
+    survey_poses_xy = np.empty((0, 2))
+    if recipe.sampling.walls is WallMode.SURVEY:
+
+        with step("sample"):
+            survey = survey_points(mask, to_map, (x0, y0), recipe)
+            figures = survey.figures
+            survey_poses_xy = survey.poses_xy
+            points = jitter(survey.points, recipe.sampling.jitter_m, recipe.sampling.seed)
+            points = points.astype(np.float32).astype(np.float64)
+            above_floor = points[:, 2] > recipe.extrusion.z_min_m + gap
+            wall_xy = points[above_floor, :2]
+            figures.update({"wall_points": int(above_floor.sum()), "floor_points": int((~above_floor).sum())})
+    else:
+        with step("sample"):
+            cell_px = max(gap / scale.metres_per_pixel, 1.0)
+            samples = voxel_grid_2d(surface, cell_px)
+            offset = np.array([x0, y0], dtype=np.float64)
+            wall_xy = to_map.apply(samples.centroids_px + offset)
+            links = cell_links(surface, samples)
+            added = upsample_links(wall_xy, links, gap, recipe.sampling.spacing_tolerance)
+            wall_xy = np.concatenate([wall_xy, added])
+            floor_xy = _floor_points(samples, recipe, offset, to_map) if recipe.extrusion.floor else np.empty((0, 2))
+        with step("extrude"):
+            ext = recipe.extrusion
+            levels = z_levels(ext.z_min_m, ext.height_m, ext.z_gap_m or gap)
+            walls3d = jitter(extrude(wall_xy, levels), recipe.sampling.jitter_m, recipe.sampling.seed)
+            floor3d = extrude(floor_xy, levels[:1])
+            points = np.concatenate([walls3d, floor3d]).astype(np.float32).astype(np.float64)
+        figures = {
+            "cell_px": cell_px,
+            "cells": len(samples.cells),
+            "upsampled_points": len(added),
+            "wall_points_2d": len(wall_xy),
+            "z_levels": len(levels),
+            "floor_points": len(floor_xy),
+        }
+    return DrawingPoints(points, wall_xy, to_map, scale, mask, walls.crop_px, walls.info, walls.drawing_sha256,
+                         walls.image, walls.wall_pixels, figures, survey_poses_xy)  # fmt: skip
+
+
+def _floor_points(samples: CellSamples, recipe: BuildRecipe, offset: FloatArray, to_map: PixelToMap) -> FloatArray:
+    occupied = np.zeros(samples.grid_shape, dtype=np.uint8)
+    occupied[samples.cells[:, 1], samples.cells[:, 0]] = 1
+    close = math.ceil(recipe.extrusion.floor_close_m / recipe.sampling.gap_m)
+    inside = interior_cells(occupied, close)
+    cy, cx = np.nonzero(inside)
+    centres = (np.stack([cx, cy], axis=1) + 0.5) * samples.cell_px + offset
+    return to_map.apply(centres)

@@ -1,0 +1,301 @@
+"""The build recipe: every parameter of a map, validated, saved beside the map and loadable to rebuild it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.modes import Binarization, LengthUnit, PcdEncoding, UpAxis, UpdateAction, WallMode
+from plan2pcd.validation import revised, validated
+
+RECIPE_VERSION = 1
+INVALID = "invalid recipe: "
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Point = tuple[float, float]
+Rect = tuple[int, int, int, int]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, use_enum_values=False)
+
+
+class ScalePair(_Section):
+    """Two pixel positions (x, y) on the drawing and their true distance in metres."""
+
+    p1_px: Point
+    p2_px: Point
+    length_m: PositiveFloat
+
+
+class Preprocess(_Section):
+    """How the drawing's wall ink is found."""
+
+    binarization: Binarization = Binarization.OTSU
+    threshold: Annotated[int, Field(ge=0, le=255)] | None = None
+    block_size_px: Annotated[int, Field(ge=3)] = 51
+    adaptive_offset: float = 10.0
+    invert: bool = False
+    wall_color: tuple[int, int, int] | None = None
+    color_tolerance: Annotated[float, Field(ge=0)] = 60.0
+    min_area_px: Annotated[int, Field(ge=0)] = 0
+    min_thickness_px: Annotated[int, Field(ge=0)] = 0
+    ignore: list[Rect] = []
+    crop: Rect | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> Preprocess:
+        if self.binarization is Binarization.FIXED and self.threshold is None:
+            raise ValueError("fixed binarization needs a threshold (0-255)")
+        if self.threshold is not None and self.binarization is Binarization.OTSU:
+            raise ValueError("a threshold goes with fixed binarization; Otsu picks its own")
+        if self.block_size_px % 2 == 0:
+            raise ValueError(f"block_size_px must be odd, got {self.block_size_px}")
+        if self.wall_color is not None and not all(0 <= c <= 255 for c in self.wall_color):
+            raise ValueError(f"wall_color components must be 0-255, got {self.wall_color}")
+        for name, rect in [("ignore", r) for r in self.ignore] + [("crop", self.crop)]:
+            if rect is not None and not (rect[2] > rect[0] and rect[3] > rect[1]):
+                raise ValueError(f"{name} region {rect} must be X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0")
+        return self
+
+
+class Scale(_Section):
+    """Metres per pixel, given one of three ways, and the pixel that becomes the map origin."""
+
+    metres_per_pixel: PositiveFloat | None = None
+    dpi: PositiveFloat | None = None
+    drawing_scale: PositiveFloat | None = None
+    pairs: list[ScalePair] = []
+    origin_px: Point | None = None
+    rotate_deg: float = 0.0
+
+    @model_validator(mode="after")
+    def _one_source(self) -> Scale:
+        sources = [
+            self.metres_per_pixel is not None,
+            self.dpi is not None or self.drawing_scale is not None,
+            bool(self.pairs),
+        ]
+        if sum(sources) == 0:
+            raise ValueError(NO_SCALE)
+        if sum(sources) > 1:
+            raise ValueError("give the scale one way only: metres per pixel, dpi with drawing scale, or pairs")
+        if (self.dpi is None) != (self.drawing_scale is None):
+            raise ValueError("--dpi and --drawing-scale go together (a 1:N drawing scanned at D dpi)")
+        return self
+
+
+NO_SCALE = (
+    'no scale given: use --metres-per-pixel S, or --dpi D with --drawing-scale N, or --pair "X1,Y1 X2,Y2 LENGTH_M"'
+)
+
+
+class Sampling(_Section):
+    """How wall pixels become evenly spaced points."""
+
+    walls: WallMode = WallMode.FILL
+    gap_m: PositiveFloat = 0.2
+    spacing_tolerance: Annotated[float, Field(ge=0, le=0.5)] = 0.05
+    jitter_m: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    seed: int = 0
+    survey_spacing_m: Annotated[float, Field(gt=0)] = 2.0  # --walls survey: grid of LiDAR poses in free space
+    survey_height_m: Annotated[float, Field(gt=0)] = 1.0  # ... at this height
+    survey_clearance_m: Annotated[float, Field(ge=0)] = 0.5  # ... at least this far from walls
+    survey_close_m: Annotated[float, Field(ge=0)] = 6.0  # openings up to this wide close the building
+    survey_seeds_m: list[tuple[float, float]] = []  # map points in the free space to survey (else: all inside)
+    survey_lidar: str = "vlp16"  # ... with this LiDAR model (vlp16 or a YAML file)
+    survey_min_coverage: Annotated[float, Field(ge=0, le=1)] = 0.9  # share of the walls the survey must see
+    survey_accept_partial: bool = False  # ... or build the partial map all the same (said in the report)
+
+
+class Extrusion(_Section):
+    """Heights of the wall points, and optional floor points."""
+
+    z_min_m: float = 0.0
+    height_m: PositiveFloat = 3.0
+    z_gap_m: PositiveFloat | None = None
+    floor: bool = False
+    floor_close_m: Annotated[float, Field(ge=0)] = 2.0
+    ceiling_m: Annotated[float, Field(gt=0)] | None = None  # --walls survey: a ceiling at this height
+
+    @model_validator(mode="after")
+    def _check(self) -> Extrusion:
+        if self.height_m <= self.z_min_m:
+            raise ValueError(f"height ({self.height_m:g} m) must be above z-min ({self.z_min_m:g} m)")
+        return self
+
+
+class Output(_Section):
+    """The PCD file's encoding and fields."""
+
+    format: PcdEncoding = PcdEncoding.BINARY
+    intensity: float | None = None
+
+
+class MergeStep(_Section):
+    """A scan merged into the map at a fixed pose (found once by registration, then replayed exactly)."""
+
+    scan: Path
+    scan_sha256: str | None = None
+    units: LengthUnit = LengthUnit.M
+    up: UpAxis = UpAxis.Z
+    T_map_scan: list[list[float]]
+    replace_footprint: bool = False
+    keyframe_radius_m: Annotated[float, Field(gt=0)] | None = None
+    mesh_seed: int = 0
+
+    @model_validator(mode="after")
+    def _check(self) -> MergeStep:
+        if len(self.T_map_scan) != 4 or any(len(row) != 4 for row in self.T_map_scan):
+            raise ValueError("T_map_scan must be a 4x4 matrix")
+        return self
+
+
+class UpdateStep(_Section):
+    """A change of the map made after it was built: inside a region (a polygon in map metres), remove
+    everything, rebuild from an updated drawing, or insert a scan; or (``merge``) merge a scan anywhere."""
+
+    action: UpdateAction
+    region_m: list[tuple[float, float]] | None = None
+    drawing: Path | None = None
+    drawing_sha256: str | None = None
+    scan: MergeStep | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> UpdateStep:
+        act = self.action
+        if act is not UpdateAction.MERGE and (self.region_m is None or len(self.region_m) < 3):
+            raise ValueError(f"a {act.value} update needs a region of three or more corners")
+        if act is UpdateAction.DRAWING and self.drawing is None:
+            raise ValueError("a drawing update needs the updated drawing")
+        if act in (UpdateAction.SCAN, UpdateAction.MERGE) and self.scan is None:
+            raise ValueError(f"a {act.value} update needs its scan")
+        return self
+
+
+class BuildRecipe(_Section):
+    """Everything that decides a map. ``drawing`` is relative to the recipe file's folder when loaded."""
+
+    version: int = RECIPE_VERSION
+    drawing: Path
+    drawing_sha256: str | None = None
+    preprocess: Preprocess = Preprocess()
+    scale: Scale
+    sampling: Sampling = Sampling()
+    extrusion: Extrusion = Extrusion()
+    output: Output = Output()
+    merges: list[MergeStep] = []
+    updates: list[UpdateStep] = []
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scale_given(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("scale") is None:
+            return {**data, "scale": {}}  # so that the error says how to give a scale
+        return data
+
+    @field_validator("version")
+    @classmethod
+    def _version(cls, v: int) -> int:
+        if v != RECIPE_VERSION:
+            raise ValueError(f"recipe version {v} is not supported (expected {RECIPE_VERSION})")
+        return v
+
+    @classmethod
+    def create(cls, drawing: str | Path, **options: Any) -> BuildRecipe:
+        """A recipe from flat keyword options, each the name of a field of one section
+        (``gap_m=0.4, metres_per_pixel=0.02, walls="outline", height_m=3`` ...). A ``threshold`` without a
+        ``binarization`` means fixed binarization at that threshold."""
+        top, sections = _split_options(options)
+        # Options are flat (the command line's, or keywords): errors name the option, not its recipe section.
+        return validated(cls, {"drawing": Path(drawing), **top, **{k: v for k, v in sections.items() if v}}, skip=1)
+
+    def with_options(self, **options: Any) -> BuildRecipe:
+        """This recipe with some flat options changed (as :meth:`create` takes them), validated again."""
+        top, sections = _split_options(options)
+        return revised(self, "", **top, **{k: v for k, v in sections.items() if v})
+
+    def to_yaml_dict(self) -> dict[str, Any]:
+        """Plain data (lists, str, numbers) for YAML."""
+        return dict(self.model_dump(mode="json"))
+
+
+_SECTIONS: dict[str, type[_Section]] = {
+    "preprocess": Preprocess,
+    "scale": Scale,
+    "sampling": Sampling,
+    "extrusion": Extrusion,
+    "output": Output,
+}
+_FIELD_OWNER = {f: name for name, model in _SECTIONS.items() for f in model.model_fields}
+
+
+def _split_options(options: dict[str, Any]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Flat options as top-level fields and the fields of each section."""
+    sections: dict[str, dict[str, Any]] = {name: {} for name in _SECTIONS}
+    top: dict[str, Any] = {}
+    for key, value in options.items():
+        if key in ("drawing", "drawing_sha256", "version"):
+            top[key] = value
+            continue
+        owner = _FIELD_OWNER.get(key)
+        if owner is None:
+            raise ParameterError(f"unknown build option {key!r}; expected one of {', '.join(sorted(_FIELD_OWNER))}")
+        sections[owner][key] = value
+    pre = sections["preprocess"]
+    if pre.get("threshold") is not None and pre.get("binarization") is None:
+        pre["binarization"] = Binarization.FIXED  # a threshold given alone means fixed binarization
+    return top, sections
+
+
+def load_recipe(path: str | Path) -> BuildRecipe:
+    """Read a recipe YAML (a bare recipe, or the ``map.yaml`` written beside a map, under ``recipe:``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"recipe not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if isinstance(data, dict) and "recipe" in data:
+        data = data["recipe"]
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a recipe mapping, got {type(data).__name__}")
+    recipe = validated(BuildRecipe, data, INVALID)
+    return resolve_paths(recipe, path.parent)
+
+
+def resolve_paths(recipe: BuildRecipe, folder: Path) -> BuildRecipe:
+    """The recipe with its relative paths (drawing, scans, updated drawings) taken relative to ``folder``."""
+
+    def fix(p: Path) -> Path:
+        return p if p.is_absolute() else folder / p
+
+    def fix_merge(m: MergeStep) -> dict[str, Any]:
+        return {**m.model_dump(), "scan": fix(m.scan)}
+
+    updates = [
+        {**u.model_dump(), "drawing": fix(u.drawing) if u.drawing is not None else None,
+         "scan": fix_merge(u.scan) if u.scan is not None else None}
+        for u in recipe.updates
+    ]  # fmt: skip
+    return revised(recipe, INVALID, drawing=fix(recipe.drawing), merges=[fix_merge(m) for m in recipe.merges],
+                   updates=updates)  # fmt: skip
+
+
+def recipe_from(drawing: str | Path | None = None, recipe: str | Path | None = None, **options: Any) -> BuildRecipe:
+    """The recipe of a build: from a drawing and flat options (as :meth:`BuildRecipe.create` takes them), or
+    from a recipe file with the options given beside it overriding its values (a drawing given too replaces the
+    recipe's, and its recorded hash). Options that are ``None`` count as not given."""
+    given = {k: v for k, v in options.items() if v is not None}
+    if recipe is None:
+        if drawing is None:
+            raise ParameterError("expected a DRAWING (or --recipe map.yaml), got neither")
+        return BuildRecipe.create(drawing, **given)
+    base = load_recipe(recipe)
+    if drawing is not None:
+        given = {**given, "drawing": Path(drawing), "drawing_sha256": None}
+    return base.with_options(**given) if given else base

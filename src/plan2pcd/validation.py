@@ -1,0 +1,75 @@
+"""Validated models: pydantic's report as one line, and changes of a model that pass its checks again.
+
+Every configuration plan2pcd reads (recipes, NDT settings, scenes, LiDAR models, trajectories) is a pydantic
+model; this module is the one place that turns a failed validation into the one-line error the command line
+prints, and the one way to change a model (``revised``): pydantic's copy with an update skips every
+validator, so a changed value would keep its raw type (a string where an enum belongs) and no rule would see it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from plan2pcd.errors import ParameterError, Plan2PcdError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def one_line(exc: ValidationError, prefix: str = "", skip: int = 0) -> str:
+    """A pydantic report as one line: ``field.path: what was expected, got what came`` for each error
+    (``skip``: leave out the first parts of each path, the sections of a flat set of options)."""
+    parts = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"][skip:])
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key (misspelled?)"
+        if err["type"] not in ("extra_forbidden", "missing", "value_error") and "input" in err:
+            msg = f"{msg}, got {_short(err['input'])}"
+        parts.append(f"{loc}: {msg}" if loc else msg)
+    return prefix + "; ".join(parts)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def validated(
+    model: type[M], data: Any, prefix: str = "", error: type[Plan2PcdError] = ParameterError, skip: int = 0
+) -> M:
+    """``model`` validated from ``data``; a failure is one ``error`` (a :class:`ParameterError` by default)."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise error(one_line(exc, prefix, skip)) from None
+
+
+def revised(model: M, prefix: str = "", **changes: Any) -> M:
+    """A copy of ``model`` with ``changes``, validated again as a whole.
+
+    A change whose value is a dict and whose field holds a model changes only the keys given
+    (``revised(recipe, sampling={"gap_m": 0.4})`` keeps the other sampling fields)."""
+    data = model.model_dump()
+    _merge(data, changes, prefix, type(model).__name__)
+    return validated(type(model), data, prefix)
+
+
+def _merge(data: dict[str, Any], changes: dict[str, Any], prefix: str, owner: str) -> None:
+    for key, value in changes.items():
+        if key not in data:
+            raise ParameterError(f"{prefix}unknown field {key!r} of {owner}")
+        if isinstance(value, dict) and isinstance(data[key], dict):
+            _merge(data[key], value, f"{prefix}{key}.", key)
+        else:
+            data[key] = _plain(value)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, BaseModel):
+        return value.model_dump()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value

@@ -1,0 +1,117 @@
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from plan2pcd.drawing.cleanup import (
+    Binarization,
+    binarize,
+    check_wall_fraction,
+    clear_regions,
+    outline,
+    parse_colour,
+    remove_small_components,
+    remove_thin_strokes,
+    select_colour,
+)
+from plan2pcd.errors import DrawingError, ParameterError
+
+
+def _grey_with_wall() -> np.ndarray:
+    img = np.full((50, 60), 240, dtype=np.uint8)
+    img[10:20, 5:55] = 30
+    return img
+
+
+@pytest.mark.parametrize(
+    ("method", "kwargs"),
+    [(Binarization.OTSU, {}), (Binarization.FIXED, {"threshold": 128}), (Binarization.ADAPTIVE, {"block_size_px": 51})],
+)
+def test_binarize_finds_the_dark_wall(method: Binarization, kwargs: dict[str, Any]) -> None:
+    mask = binarize(_grey_with_wall(), method, **kwargs)
+    expected = np.zeros((50, 60), dtype=np.uint8)
+    expected[10:20, 5:55] = 1
+    if method is Binarization.ADAPTIVE:  # compares with the local mean: the wall's core must be ink, paper free
+        assert mask[12:18, 10:50].all() and not mask[30:, :].any()
+    else:
+        np.testing.assert_array_equal(mask, expected)
+
+
+def test_fixed_threshold_is_strictly_darker() -> None:
+    grey = np.array([[99, 100, 101]], dtype=np.uint8)
+    np.testing.assert_array_equal(binarize(grey, Binarization.FIXED, threshold=100), [[1, 0, 0]])
+    np.testing.assert_array_equal(binarize(grey, Binarization.FIXED, threshold=100, invert=True), [[0, 0, 1]])
+
+
+def test_otsu_on_a_uniform_image_names_the_problem() -> None:
+    with pytest.raises(DrawingError, match="all black"):
+        binarize(np.zeros((10, 10), np.uint8))
+    with pytest.raises(DrawingError, match="all white"):
+        binarize(np.full((10, 10), 255, np.uint8))
+
+
+def test_adaptive_needs_odd_block() -> None:
+    with pytest.raises(ParameterError, match="odd"):
+        binarize(_grey_with_wall(), Binarization.ADAPTIVE, block_size_px=10)
+
+
+def test_adaptive_handles_uneven_light() -> None:
+    # A gradient from dark to light paper, with walls darker than their surroundings everywhere.
+    x = np.linspace(60, 250, 200)
+    img = np.tile(x, (100, 1)).astype(np.uint8)
+    img[40:50, :] = (x * 0.4).astype(np.uint8)
+    mask = binarize(img, Binarization.ADAPTIVE, block_size_px=31, adaptive_offset=10)
+    assert mask[42:48, 20:180].mean() > 0.95
+    assert mask[:30, 20:180].mean() < 0.01
+    otsu = binarize(img, Binarization.OTSU)
+    assert otsu[:30, :40].mean() > 0.9  # a global threshold takes the dark paper for ink
+
+
+def test_colour_selection() -> None:
+    img = np.full((20, 20, 3), 255, dtype=np.uint8)
+    img[2:5, :] = (0, 0, 200)  # red in BGR
+    img[10:12, :] = (0, 0, 0)  # black: not the wall colour
+    mask = select_colour(img, parse_colour("#C80000"), 30)
+    assert mask[2:5].all() and mask.sum() == 60
+    assert parse_colour("200,0,0") == (200, 0, 0)
+    with pytest.raises(ParameterError, match="#RRGGBB"):
+        parse_colour("red")
+
+
+def test_small_components_and_thin_strokes_go() -> None:
+    mask = np.zeros((60, 60), dtype=np.uint8)
+    mask[5:15, 5:55] = 1  # wall, 10 px thick, 500 px
+    mask[30:33, 30:33] = 1  # a 9 px speck
+    mask[45, 5:55] = 1  # a 1 px dimension line, 50 px
+    out = remove_small_components(mask, 20)
+    assert out[30:33, 30:33].sum() == 0 and out[45].sum() == 50 and out[5:15, 5:55].all()
+    thin = remove_thin_strokes(mask, 3)
+    assert thin[45].sum() == 0 and thin[5:15, 5:55].all() and thin[30:33, 30:33].all() and thin.sum() == 509
+
+
+def test_clear_regions_in_full_drawing_frame() -> None:
+    mask = np.ones((10, 10), dtype=np.uint8)
+    out = clear_regions(mask, [(12, 12, 15, 15)], offset=(10, 10))
+    assert out[2:5, 2:5].sum() == 0 and out.sum() == 91
+
+
+def test_outline_keeps_faces_only() -> None:
+    mask = np.zeros((20, 20), dtype=np.uint8)
+    mask[5:15, 5:15] = 1
+    out = outline(mask)
+    assert out.sum() == 36  # the ring of a 10 x 10 square
+    assert out[6:14, 6:14].sum() == 0
+    # A wall cut by the image edge has no face along the edge.
+    edge = np.zeros((10, 10), dtype=np.uint8)
+    edge[:, :3] = 1
+    assert outline(edge)[:, 0].sum() == 0 and outline(edge)[:, 2].sum() == 10
+
+
+def test_wall_fraction_checks() -> None:
+    with pytest.raises(DrawingError, match="no wall pixels"):
+        check_wall_fraction(np.zeros((5, 5), np.uint8))
+    with pytest.raises(DrawingError, match="inverted"):
+        check_wall_fraction(np.ones((5, 5), np.uint8))
+    assert check_wall_fraction(np.eye(5, dtype=np.uint8)) == 5

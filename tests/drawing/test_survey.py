@@ -1,0 +1,75 @@
+"""--walls survey on plans whose rooms join through doors, and surveys that see too little of the walls."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from plan2pcd import build_map
+from plan2pcd.errors import DrawingError
+from tests.helpers import draw_walls
+
+pytest.importorskip("open3d")
+
+MPP = 0.02  # 50 px a metre
+# A 12 x 6 m flat (0.2 m walls): a living room (x 0.2..6.9), a bedroom (7.1..11.8, y 2.4..5.8) and a closet of
+# 1.4 x 1.4 m (7.1..8.5, 0.2..1.6) that a 2 m grid of poses misses; each room opens to the next by a 0.9 m door.
+W, H = 600, 300
+FLAT = [
+    (0, 0, 600, 10), (0, 290, 600, 300), (0, 10, 10, 290), (590, 10, 600, 290),  # outer walls
+    (345, 10, 355, 120), (345, 165, 355, 290),  # x 6.9..7.1, door y 3.6..4.5 (from the top: rows 120..165)
+    (355, 170, 590, 180),  # the bedroom's south wall at y 2.4..2.6, whole: the bedroom opens west only
+    (425, 220, 435, 290),  # the closet's east wall at x 8.5..8.7, y 0.2..1.6
+    (355, 210, 380, 220), (425, 210, 435, 220),  # the closet's north wall y 1.6..1.8 with a door x 7.6..8.5
+]  # fmt: skip
+ROOMS_M = {"living": (0.2, 0.2, 6.9, 5.8), "bedroom": (7.1, 2.6, 11.8, 5.8), "closet": (7.1, 0.2, 8.5, 1.6)}
+
+
+def _in(xy: np.ndarray, rect: tuple[float, float, float, float]) -> np.ndarray:
+    return (xy[:, 0] > rect[0]) & (xy[:, 0] < rect[2]) & (xy[:, 1] > rect[1]) & (xy[:, 1] < rect[3])
+
+
+def test_poses_in_every_room_joined_through_doors(tmp_path: Path) -> None:
+    draw_walls(tmp_path / "flat.png", (W, H), FLAT)
+    res = build_map(tmp_path / "flat.png", metres_per_pixel=MPP, walls="survey", survey_spacing_m=2.0)
+    poses = res.survey_poses_xy
+    for name, rect in ROOMS_M.items():
+        assert _in(poses, rect).sum() >= 1, name
+    fig = res.report.figures
+    assert fig["survey_rooms"] >= 3 and fig["survey_rooms_missed"] == []
+    assert fig["survey_coverage"] >= 0.9 and fig["survey_partial_accepted"] is False
+
+
+# Two halls of 5 x 4 m with no opening between them: a seed in the west one surveys it alone.
+HALLS = [(0, 0, 520, 10), (0, 210, 520, 220), (0, 10, 10, 210), (255, 10, 265, 210), (510, 10, 520, 210)]
+
+
+def test_a_survey_that_sees_too_little_stops_unless_accepted(tmp_path: Path) -> None:
+    draw_walls(tmp_path / "halls.png", (520, 220), HALLS)
+    opts: dict[str, Any] = {"metres_per_pixel": MPP, "walls": "survey", "survey_seeds_m": [(2.5, 2.2)]}
+    with pytest.raises(DrawingError, match=r"saw \d+% of the walls .*--survey-seed X,Y.*--accept-partial"):
+        build_map(tmp_path / "halls.png", tmp_path / "m.pcd", **opts)
+    assert not (tmp_path / "m.pcd").exists()
+    res = build_map(tmp_path / "halls.png", tmp_path / "m.pcd", survey_accept_partial=True, **opts)
+    fig = res.report.figures
+    assert fig["survey_partial_accepted"] is True and 0.3 < fig["survey_coverage"] < 0.7
+    assert (res.points[:, 0] < 5.2).all()  # the east hall was not surveyed
+    # With a seed in each hall the survey sees both.
+    both = build_map(tmp_path / "halls.png", **{**opts, "survey_seeds_m": [(2.5, 2.2), (7.8, 2.2)]})
+    assert both.report.figures["survey_coverage"] >= 0.9
+
+
+def test_accept_partial_on_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from plan2pcd.cli import main
+
+    draw_walls(tmp_path / "halls.png", (520, 220), HALLS)
+    base = ["build", str(tmp_path / "halls.png"), "--metres-per-pixel", str(MPP), "--walls", "survey",
+            "--survey-seed", "2.5,2.2", "-o", str(tmp_path / "m.pcd")]  # fmt: skip
+    assert main(base) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("plan2pcd: error: the survey saw") and err.count("\n") == 1
+    assert main([*base, "--accept-partial", "-q"]) == 0
+    assert "survey_partial_accepted: true" in (tmp_path / "m.yaml").read_text()

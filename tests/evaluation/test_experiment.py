@@ -1,0 +1,45 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("open3d")
+
+
+def test_paper_experiment_small(tmp_path: Path) -> None:
+    from plan2pcd.evaluation.experiment import paper_experiment
+
+    res = paper_experiment(tmp_path, repetitions=1, dwell_s=0.5, speed_m_s=2.0, gaps=(0.4, 0.2))
+    s = {x["map"]: x for x in res.summary}
+    assert {"NonStairway0.4", "Stairway0.4", "rdm_NonStairway0.4", "LiDARmap", "survey0.2"} <= set(s)
+    # The map made by driving a LiDAR scores highest; the survey map from the drawing localizes to centimetres.
+    assert s["LiDARmap"]["tp_mean"] == max(x["tp_mean"] for x in res.summary)
+    assert s["survey0.2"]["error_m_median"] < 0.05 and s["survey0.2"]["failures"] == 0
+    # The stairway scan adds points to the map.
+    assert (tmp_path / "maps" / "Stairway0.4.pcd").stat().st_size > (
+        tmp_path / "maps" / "NonStairway0.4.pcd"
+    ).stat().st_size
+    for name in ("summary.md", "summary.json", "fig12_a_gap_tp.png", "fig12_b_tablet_tp.png", "fig12_c_random_tp.png",
+                 "fig12_d_walls_error.png"):  # fmt: skip
+        assert (tmp_path / name).is_file(), name
+
+
+def test_recommend_gap_on_the_drawing_model(tmp_path: Path) -> None:
+    from plan2pcd.evaluation.recommend import recommend_gap
+    from plan2pcd.recipe.model import BuildRecipe
+    from tests.helpers import draw_walls
+
+    rects = [(0, 0, 1000, 20), (0, 780, 1000, 800), (0, 20, 20, 780), (980, 20, 1000, 780), (300, 300, 340, 340),
+             (600, 500, 640, 540), (500, 100, 520, 300)]  # fmt: skip
+    draw_walls(tmp_path / "room.png", (1000, 800), rects)
+    recipe = BuildRecipe.create(tmp_path / "room.png", metres_per_pixel=0.01, walls="survey", height_m=3.0)
+    # A 2.5 m gap leaves about one wall point per 2.5 m and two heights: too few for NDT's 1 m voxels (6 points
+    # each) to hold a wall, so that map cannot localize; a 0.2 m gap map localizes to centimetres (docs/paper.md).
+    rec = recommend_gap(recipe, gaps=(2.5, 0.2), places=6)
+    assert [r.gap_m for r in rec.rows] == [2.5, 0.2] and rec.scans == 6
+    coarse, fine = rec.rows
+    assert rec.gap_m == 0.2
+    assert fine.error_m_median < 0.05 and fine.failures == 0
+    assert coarse.error_m_median > 0.2 or coarse.failures > 0
+    assert "| 0.2 (best) |" in rec.table()

@@ -1,0 +1,97 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from plan2pcd.errors import InputError, OutputError, ParameterError
+from plan2pcd.io.pcd import encode_pcd, read_pcd, write_pcd
+from plan2pcd.modes import PcdEncoding
+from tests.golden import DATA, golden_intensity, golden_points
+
+
+@pytest.mark.parametrize("encoding", list(PcdEncoding))
+def test_writer_matches_golden_file(encoding: PcdEncoding) -> None:
+    assert encode_pcd(golden_points(), encoding) == (DATA / f"golden_{encoding.value}.pcd").read_bytes()
+
+
+def test_writer_with_intensity_matches_golden_file() -> None:
+    data = encode_pcd(golden_points(), PcdEncoding.BINARY, golden_intensity())
+    assert data == (DATA / "golden_xyzi_binary.pcd").read_bytes()
+    cloud = read_pcd(DATA / "golden_xyzi_binary.pcd")
+    assert cloud.fields == ("x", "y", "z", "intensity")
+    np.testing.assert_array_equal(cloud.intensity, golden_intensity())
+
+
+@pytest.mark.parametrize("encoding", list(PcdEncoding))
+def test_round_trip(tmp_path: Path, encoding: PcdEncoding) -> None:
+    rng = np.random.default_rng(0)
+    pts = np.round(rng.uniform(-50, 50, (1000, 3)), 2)
+    path = tmp_path / "m.pcd"
+    write_pcd(path, pts, encoding)
+    cloud = read_pcd(path)
+    assert cloud.encoding == encoding.value
+    np.testing.assert_array_equal(cloud.points, pts.astype(np.float32).astype(np.float64))
+
+
+@pytest.mark.parametrize("encoding", list(PcdEncoding))
+def test_open3d_reads_the_same_points(encoding: PcdEncoding) -> None:
+    o3d = pytest.importorskip("open3d")
+    pcd = o3d.io.read_point_cloud(str(DATA / f"golden_{encoding.value}.pcd"), format="pcd")
+    np.testing.assert_array_equal(np.asarray(pcd.points), golden_points())
+
+
+def test_open3d_reads_a_built_map(tmp_path: Path) -> None:
+    o3d = pytest.importorskip("open3d")
+    from plan2pcd import build_map
+    from plan2pcd.sample import sample_path
+
+    res = build_map(
+        sample_path(), tmp_path / "m.pcd", metres_per_pixel=0.02, format="binary_compressed", min_thickness_px=4
+    )
+    pcd = o3d.io.read_point_cloud(str(tmp_path / "m.pcd"), format="pcd")
+    np.testing.assert_array_equal(np.asarray(pcd.points), res.points)
+
+
+def test_bad_files(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="not found"):
+        read_pcd(tmp_path / "none.pcd")
+    text = tmp_path / "x.pcd"
+    text.write_text("hello\n")
+    with pytest.raises(InputError, match="not a PCD file"):
+        read_pcd(text)
+    with pytest.raises(InputError, match="cannot read the PCD data"):
+        read_pcd(DATA / "broken_truncated.pcd")
+
+
+def test_writer_refuses_bad_points_and_keeps_existing_files(tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match="finite"):
+        encode_pcd(np.array([[0.0, np.nan, 0.0]]))
+    with pytest.raises(ParameterError, match=r"\(N, 3\)"):
+        encode_pcd(np.zeros((3, 2)))
+    path = tmp_path / "m.pcd"
+    path.write_bytes(b"old")
+    with pytest.raises(OutputError, match="exists"):
+        write_pcd(path, golden_points())
+    assert path.read_bytes() == b"old"
+    write_pcd(path, golden_points(), force=True)
+    assert read_pcd(path).points.shape == (32, 3)
+    assert [p.name for p in tmp_path.iterdir()] == ["m.pcd"]  # no temporary file left behind
+
+
+def test_outputs_are_regular_files_only(tmp_path: Path) -> None:
+    # A device node, a FIFO or an empty name is refused, with or without force (as root, /dev/full was
+    # replaced by a regular file).
+    import os
+
+    from plan2pcd.io.outputs import write_atomic
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    for target in (Path("/dev/null"), fifo):
+        with pytest.raises(OutputError, match="not a regular file"):
+            write_pcd(target, golden_points(), force=True)
+    assert Path("/dev/null").is_char_device() and fifo.is_fifo()
+    with pytest.raises(OutputError, match="empty"):
+        write_atomic(Path(""), b"x", force=True)
