@@ -1,0 +1,187 @@
+"""Benchmark: wall finding on real drawings, against the walls people traced on them.
+
+Every level of the Open-RMF building maps that has traced walls (``floorplans_rmf``) and every floor of the
+MLSTRUCT-FP file (``floorplans_mlstruct``) in ``../shared/data`` is built as a new user would build it:
+``plan2pcd.build_map(drawing, metres_per_pixel=S, gap_m=0.1)``, S the drawing's own scale (the least-squares fit
+of the RMF level's measurements, as ``--pair`` fits it; MLSTRUCT's ``scale`` field), every other option at its
+default: Otsu binarization, no colour selection, no cleanup. The map's wall points above the floor
+(``res.wall_points_xy``: for ``--walls survey`` the points above ``z_min + gap``) are scored by
+``plan2pcd.evaluation.traced.wall_scores`` against the traced walls: precision (share of map points within the
+tolerance of a traced wall) and recall (share of traced wall length within the tolerance of a map point).
+
+Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|survey] [--json]``
+(``--walls survey`` needs Open3D; ``--accept-partial`` builds the surveys that cover too little of the building
+instead of refusing them). Progress goes to stderr; the table (or JSON) to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import plan2pcd
+from plan2pcd.errors import Plan2PcdError
+from plan2pcd.evaluation.traced import (
+    DEFAULT_SAMPLE_M,
+    DEFAULT_TOLERANCE_M,
+    TracedWalls,
+    mlstruct_floors,
+    read_mlstruct_floor,
+    read_rmf_level,
+    rmf_levels,
+    wall_scores,
+)
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+GAP_M = 0.1
+RMF_BUILDINGS = ("clinic", "airport_terminal", "hotel")
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def drawings(data: Path) -> list[tuple[str, TracedWalls]]:
+    """(name, traced walls) of every drawing with traced walls, RMF levels first."""
+    out: list[tuple[str, TracedWalls]] = []
+    for b in RMF_BUILDINGS:
+        path = data / "floorplans_rmf" / f"{b}.building.yaml"
+        if path.is_file():
+            out += [(f"rmf {b} {lv}", read_rmf_level(path, lv)) for lv in rmf_levels(path)]
+    fp = data / "floorplans_mlstruct" / "fp.json"
+    if fp.is_file():
+        out += [(f"mlstruct {f}", read_mlstruct_floor(fp, f)) for f in mlstruct_floors(fp)]
+    return out
+
+
+def warm_up(walls: str) -> None:
+    """One tiny build first, so that one-off costs (numba's cached kernels, Open3D) stay out of the timings."""
+    import cv2
+
+    with tempfile.TemporaryDirectory() as tmp:
+        img = np.full((200, 200), 255, np.uint8)
+        cv2.rectangle(img, (20, 20), (180, 180), 0, 4)
+        cv2.imwrite(f"{tmp}/box.png", img)
+        plan2pcd.build_map(f"{tmp}/box.png", metres_per_pixel=0.05, gap_m=GAP_M, walls=walls)
+
+
+def run_one(name: str, tw: TracedWalls, walls: str, tolerance: float, extra: dict[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {
+        "drawing": name,
+        "image": tw.drawing.name,
+        "size_px": [tw.width_px, tw.height_px],
+        "metres_per_pixel": tw.metres_per_pixel,
+        "traced_segments": len(tw.segments),
+        "traced_length_m": round(tw.total_length_m, 2),
+        "clipped_length_m": round(tw.clipped_length_m, 2),
+        "scale_args": tw.cli_scale_args(),
+    }
+    t0 = time.perf_counter()
+    try:
+        res = plan2pcd.build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=GAP_M, walls=walls, **extra)
+    except Plan2PcdError as exc:
+        row.update(error=str(exc), build_s=round(time.perf_counter() - t0, 2))
+        return row
+    row["build_s"] = round(time.perf_counter() - t0, 2)
+    pts = res.wall_points_xy
+    t1 = time.perf_counter()
+    sc = wall_scores(pts, tw.segments, tolerance_m=tolerance, sample_m=DEFAULT_SAMPLE_M)
+    row.update(
+        map_points=len(res.points),
+        wall_points_xy=len(pts),
+        precision=round(sc.precision, 4),
+        recall=round(sc.recall, 4),
+        points_near=sc.points_near,
+        found_length_m=round(sc.found_length_m, 2),
+        score_s=round(time.perf_counter() - t1, 2),
+        wall_pixels=res.report.figures.get("wall_pixels"),
+    )
+    return row
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    head = "| drawing | size px | m/px | map points | wall points (2D) | precision | recall | build s |"
+    lines = [head, "|---|---|---|---|---|---|---|---|"]
+    refused = []
+    for r in rows:
+        size = f"{r['size_px'][0]} x {r['size_px'][1]}"
+        if "error" in r:
+            refused.append(f"{r['drawing']}: {r['error']}")
+            lines.append(f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | refused | - | - | - | "
+                         f"{r['build_s']:.2f} |")  # fmt: skip
+            continue
+        lines.append(
+            f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | {r['map_points']:,} | {r['wall_points_xy']:,} "
+            f"| {r['precision']:.3f} | {r['recall']:.3f} | {r['build_s']:.2f} |"
+        )
+    if refused:
+        lines += ["", "refused:"] + [f"- {x}" for x in refused]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--walls", choices=["fill", "outline", "survey"], default="fill", help="wall mode (default fill)")
+    ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_M, help="metres (default 0.25)")
+    ap.add_argument("--data", type=Path, default=DATA, help="the shared data folder (default ../shared/data)")
+    ap.add_argument("--only", default=None, help="only drawings whose name contains this text")
+    ap.add_argument(
+        "--accept-partial",
+        action="store_true",
+        help="with --walls survey: build partial surveys instead of refusing them (not the default)",
+    )
+    ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of the table")
+    args = ap.parse_args()
+    if not args.data.is_dir():
+        sys.exit(f"bench_real_drawings: no data at {args.data}")
+    if args.accept_partial and args.walls != "survey":
+        sys.exit("bench_real_drawings: --accept-partial goes with --walls survey")
+    extra = {"survey_accept_partial": True} if args.accept_partial else {}
+    found = [(n, tw) for n, tw in drawings(args.data) if args.only is None or args.only in n]
+    log(f"{len(found)} drawings; walls={args.walls}, gap {GAP_M} m, tolerance {args.tolerance} m; warming up")
+    warm_up(args.walls)
+    rows = []
+    t_all = time.perf_counter()
+    for i, (name, tw) in enumerate(found, 1):
+        log(f"[{i}/{len(found)}] {name}: {tw.width_px} x {tw.height_px} px at {tw.metres_per_pixel:.5f} m/px ...")
+        row = run_one(name, tw, args.walls, args.tolerance, extra)
+        rows.append(row)
+        if "error" in row:
+            log(f"    refused after {row['build_s']:.2f} s: {row['error']}")
+        else:
+            log(f"    {row['map_points']:,} points in {row['build_s']:.2f} s: precision {row['precision']:.3f}, "
+                f"recall {row['recall']:.3f}")  # fmt: skip
+    options = {
+        "walls": args.walls,
+        "gap_m": GAP_M,
+        "scale": "metres_per_pixel from the drawing's data (RMF: least squares over its measurements)",
+        "other_options": "defaults (Otsu binarization, no wall colour, no min area/thickness, no ignore/crop)",
+        **({"survey_accept_partial": True} if args.accept_partial else {}),
+        "tolerance_m": args.tolerance,
+        "sample_m": DEFAULT_SAMPLE_M,
+    }
+    env = {"plan2pcd": plan2pcd.__version__, "python": platform.python_version(), "cpus": os.cpu_count(),
+           "total_s": round(time.perf_counter() - t_all, 1)}  # fmt: skip
+    if args.json:
+        print(json.dumps({"options": options, "environment": env, "rows": rows}, indent=2))
+        return
+    partial = " (partial surveys accepted)" if args.accept_partial else ""
+    print(f"walls={args.walls}{partial}, gap {GAP_M} m, scale from the drawing's data, every other option at its "
+          f"default; tolerance {args.tolerance} m, traced walls sampled every {DEFAULT_SAMPLE_M} m")  # fmt: skip
+    print()
+    print(table(rows))
+    print()
+    print(f"total {env['total_s']} s on {env['cpus']} CPUs (plan2pcd {env['plan2pcd']}, Python {env['python']})")
+
+
+if __name__ == "__main__":
+    main()
