@@ -82,7 +82,7 @@ def _bad(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "white": (["build", str(white), *mpp], "all white"),
         "no wall pixels": (["build", str(white), *mpp, "--threshold", "100"], "no wall pixels"),
         "black": (["build", str(black), *mpp], "all black"),
-        "gap": (["build", str(good), *mpp, "--gap", "0"], "gap_m: Input should be greater than 0"),
+        "gap": (["build", str(good), *mpp, "--gap", "0"], "gap_m: Input should be greater than or equal to 0.001"),
         "height": (["build", str(good), *mpp, "--height", "-1"], "height_m: Input should be greater than 0"),
         "no scale": (["build", str(good)], "--metres-per-pixel S, or --dpi D with --drawing-scale N, or --pair"),
         "pair outside": (["build", str(good), "--pair", "10,10 500,10 3"], "outside the 200 x 200 px drawing"),
@@ -216,3 +216,50 @@ def test_survey_options(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> N
     assert code == 1 and "--survey-seed" in err
     code, out, _ = run(capsys, *base, "-o", tmp_path / "b.pcd", "--survey-seed", "4,3", "--survey-spacing", "1.5")
     assert code == 0 and json.loads(out)["figures"]["survey_poses"] > 8
+
+
+def test_a_bug_is_one_line_and_a_log_file(capsys: pytest.CaptureFixture[str], plan: Path,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+    # An exception that is not a Plan2PcdError is a bug: one line that says so, the traceback in a file.
+    import plan2pcd.pipeline.build as build_module
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("something inside went wrong")
+
+    monkeypatch.setattr(build_module, "drawing_points", broken)
+    code, _, err = run(capsys, "build", plan, "--metres-per-pixel", "0.01", "-o", plan.with_suffix(".pcd"))
+    lines = err.strip().splitlines()
+    assert code == 1 and len(lines) == 1 and "Traceback" not in err
+    assert "unexpected RuntimeError: something inside went wrong (this is a bug" in lines[0]
+    log = Path(lines[0].rsplit("traceback is in ", 1)[1].rstrip(")"))
+    assert "Traceback" in log.read_text() and "something inside went wrong" in log.read_text()
+    log.unlink()
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "expected"),
+    [
+        ("--metres-per-pixel", "1e-300", "metres_per_pixel: Input should be greater than or equal to 0.000001"),
+        ("--metres-per-pixel", "1e300", "metres_per_pixel: Input should be less than or equal to 10"),
+        ("--gap", "1e-300", "gap_m: Input should be greater than or equal to 0.001"),
+        ("--intensity", "nan", "intensity: Input should be a finite number"),
+        ("--z-min", "-inf", "z_min_m: Input should be a finite number"),
+        ("--rotate", "inf", "rotate_deg: Input should be a finite number"),
+        ("--floor-close", "inf", "floor_close_m: Input should be a finite number"),
+        ("--survey-spacing", "inf", "survey_spacing_m: Input should be a finite number"),
+        ("--seed", "-1", "seed: Input should be greater than or equal to 0"),
+        ("-o", "", "expected an output file name, got an empty name"),
+    ],
+)
+def test_out_of_range_values_are_one_line(capsys: pytest.CaptureFixture[str], plan: Path, tmp_path: Path,
+                                          option: str, value: str, expected: str) -> None:  # fmt: skip
+    args = ["build", plan, "--metres-per-pixel", "0.01", "-o", tmp_path / "m.pcd", option, value]
+    code, _, err = run(capsys, *args)
+    assert code == 1 and err.strip().count("\n") == 0 and expected in err, err
+    assert not (tmp_path / "m.pcd").exists()
+
+
+def test_diff_tolerance_nan_is_refused(capsys: pytest.CaptureFixture[str], plan: Path, tmp_path: Path) -> None:
+    run(capsys, "build", plan, "--metres-per-pixel", "0.01", "-o", tmp_path / "m.pcd", "-q")
+    code, _, err = run(capsys, "diff", tmp_path / "m.pcd", tmp_path / "m.pcd", "--tolerance", "nan")
+    assert code == 1 and "expected a tolerance of 0 to 1000 m, got nan" in err

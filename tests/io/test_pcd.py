@@ -61,8 +61,38 @@ def test_bad_files(tmp_path: Path) -> None:
     text.write_text("hello\n")
     with pytest.raises(InputError, match="not a PCD file"):
         read_pcd(text)
-    with pytest.raises(InputError, match="cannot read the PCD data"):
+    with pytest.raises(InputError, match="truncated"):
         read_pcd(DATA / "broken_truncated.pcd")
+
+
+def _pcd(points: int, data: bytes, encoding: str = "binary", comment_lines: int = 0) -> bytes:
+    comments = "".join(f"# a comment line that pads the header {i:06d}\n" for i in range(comment_lines))
+    head = (f"# .PCD v0.7\n{comments}VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+            f"WIDTH {points}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {points}\nDATA {encoding}\n")  # fmt: skip
+    return head.encode() + data
+
+
+def test_header_and_data_must_agree(tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+    body = rng.uniform(0, 10, (50, 3)).astype("<f4")
+    cases = {
+        "fewer points than declared": (_pcd(50, body[:25].tobytes()), "truncated"),
+        "2e9 points declared": (_pcd(2_000_000_000, body.tobytes()), "declares 2,000,000,000 points"),
+        "trailing bytes": (_pcd(50, body.tobytes() + b"\x00" * 7), "trailing bytes"),
+        "ascii lines missing": (_pcd(50, "\n".join(" ".join(map(str, r)) for r in body[:30]).encode(), "ascii"),
+                                "the data holds 30 lines"),
+        "NaN": (_pcd(50, np.where(np.arange(150).reshape(50, 3) == 4, np.nan, body).astype("<f4").tobytes()),
+                "1 of 50 points have NaN"),
+    }  # fmt: skip
+    for name, (raw, message) in cases.items():
+        path = tmp_path / f"{name}.pcd"
+        path.write_bytes(raw)
+        with pytest.raises(InputError, match=message):
+            read_pcd(path)
+    # A header of any length (here over 4096 bytes of comments) is a header.
+    long = tmp_path / "long.pcd"
+    long.write_bytes(_pcd(50, body.tobytes(), comment_lines=120))
+    np.testing.assert_array_equal(read_pcd(long).points, body.astype(np.float64))
 
 
 def test_writer_refuses_bad_points_and_keeps_existing_files(tmp_path: Path) -> None:

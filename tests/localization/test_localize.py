@@ -360,3 +360,24 @@ def test_match_command(scene: Scene, tmp_path: Path, capsys: pytest.CaptureFixtu
     assert code == 1 and "comes within 1 m of a voxel" in err and len(err.strip().splitlines()) == 1
     r = NdtMatcher(map_pts).align(scan, matrix_from_xyzrpy(500, 0, 0, 0, 0, 0))
     assert not r.converged and r.points_with_voxel == 0 and r.transformation_probability == 0
+
+
+def test_a_map_point_far_away_is_refused_before_any_kernel(tmp_path: Path) -> None:
+    # One point at 1e19 m (a corrupt or foreign PCD) overflowed the compiled kernels' voxel indices: a
+    # segmentation fault in match and evaluate. Run in a subprocess, so that a crash cannot take the tests along.
+    import subprocess
+    import sys
+
+    from plan2pcd.io.pcd import write_pcd
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0, 10, (2000, 3))
+    write_pcd(tmp_path / "scan.pcd", pts)
+    pts[0] = (1e19, 0.0, 0.0)
+    write_pcd(tmp_path / "map.pcd", pts)
+    proc = subprocess.run([sys.executable, "-m", "plan2pcd", "match", str(tmp_path / "map.pcd"),
+                           str(tmp_path / "scan.pcd")], capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 1, proc.stderr[-500:]
+    assert proc.stderr.count("\n") == 1 and "coordinate of 1e+19 m" in proc.stderr
+    with pytest.raises(InputError, match="within 1e"):
+        NdtMatcher(pts)

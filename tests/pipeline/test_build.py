@@ -235,3 +235,31 @@ def test_recipe_is_validated() -> None:
         BuildRecipe.create("x.png", metres_per_pixel=0.01, gapp=1)
     with pytest.raises(ParameterError, match="one way only"):
         BuildRecipe.create("x.png", metres_per_pixel=0.01, dpi=300, drawing_scale=100)
+
+
+def test_outputs_all_or_nothing(plan: Path, tmp_path: Path) -> None:
+    # The preview cannot be written (a folder that takes no files, even from root): neither may the map nor its
+    # recipe be left behind.
+    with pytest.raises(OutputError, match="cannot write"):
+        build_map(plan, tmp_path / "m.pcd", metres_per_pixel=MPP, preview=Path("/proc/plan2pcd_preview.png"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.png"]  # the drawing alone: nothing half-written
+
+
+def test_a_map_and_its_recipe_stay_one_unit_under_concurrent_builds(plan: Path, tmp_path: Path) -> None:
+    # Two builds with different gaps write the same map with --force at once, round after round: the recipe
+    # beside the map must always be the one of that very map (its recorded hash), never the other run's.
+    import hashlib
+    import threading
+
+    import yaml
+
+    out = tmp_path / "m.pcd"
+    for _ in range(15):
+        threads = [threading.Thread(target=build_map, args=(plan, out), kwargs={"metres_per_pixel": MPP,
+                                    "gap_m": gap, "force": True}) for gap in (0.1, 0.2)]  # fmt: skip
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        report = yaml.safe_load((tmp_path / "m.yaml").read_text())["report"]
+        assert report["map_sha256"] == hashlib.sha256(out.read_bytes()).hexdigest()

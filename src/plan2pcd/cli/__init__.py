@@ -44,6 +44,28 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         typer.echo("plan2pcd: error: out of memory (crop the drawing or use a larger gap)", err=True)
         code = 1
+    except KeyboardInterrupt:
+        typer.echo("plan2pcd: interrupted", err=True)
+        code = 130
+    except Exception as exc:  # not an error of the input: a bug; the traceback goes to a file, not the screen
+        log_path = _write_crash_log(exc)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        typer.echo(f"plan2pcd: error: unexpected {type(exc).__name__}{': ' + first if first else ''} (this is a "
+                   f"bug; the traceback is in {log_path})", err=True)  # fmt: skip
+        code = 1
     if argv is None:
         sys.exit(code if isinstance(code, int) else 0)
     return code if isinstance(code, int) else 0
+
+
+def _write_crash_log(exc: BaseException) -> str:
+    """Write the traceback of an unexpected error to a file in the temporary folder; its path."""
+    import tempfile
+    import time
+    import traceback
+
+    text = "".join(traceback.format_exception(exc))
+    fd, path = tempfile.mkstemp(prefix=f"plan2pcd-{time.strftime('%Y%m%d-%H%M%S')}-", suffix=".log")
+    with open(fd, "w", encoding="utf-8") as f:
+        f.write(f"plan2pcd {' '.join(sys.argv[1:])}\n\n{text}")
+    return path

@@ -14,6 +14,7 @@ from typing import Any
 import cv2
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from plan2pcd.drawing.extrude import interior_cells
 from plan2pcd.errors import DrawingError
@@ -88,22 +89,32 @@ def _rooms(inside: npt.NDArray[np.bool_], dist_m: FloatArray, door_m: float) -> 
     count, labels = cv2.connectedComponents(core, connectivity=4)
     if count <= 1:  # nothing wider than a door: the whole free space is one room
         return inside.astype(np.int32), int(inside.any())
-    from scipy import ndimage
 
     _, (iy, ix) = ndimage.distance_transform_edt(core == 0, return_indices=True)
     rooms = np.where(inside, labels[iy, ix], 0).astype(np.int32)
     return rooms, count - 1
 
 
+def _without_pockets(free: npt.NDArray[np.bool_], min_cells: float) -> npt.NDArray[np.bool_]:
+    """``free`` without its 4-connected parts of fewer than ``min_cells`` cells."""
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(free.astype(np.uint8), connectivity=4)
+    keep = stats[:, cv2.CC_STAT_AREA] >= min_cells
+    keep[0] = False
+    return np.asarray(keep[labels], dtype=np.bool_)
+
+
 def survey_plan(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tuple[int, int], spacing_m: float,
                 clearance_m: float, close_m: float, seeds_m: list[tuple[float, float]] | None = None,
-                door_m: float = 1.0, min_clearance_m: float = 0.25) -> SurveyPlan:  # fmt: skip
+                door_m: float = 1.0, min_clearance_m: float = 0.25,
+                min_room_m2: float = 1.0) -> SurveyPlan:  # fmt: skip
     """LiDAR poses on a grid in the building's free space, ``clearance_m`` from any wall, and one more in every
     room the grid misses (at the room's point farthest from its walls, if that is ``min_clearance_m`` clear).
 
     With ``seeds_m`` (map points), the free space is the parts of the drawing's free space that hold a seed (an
     open plan, or one hall of several); otherwise everything the outside cannot reach once openings up to
-    ``close_m`` are closed. Rooms are the parts of it joined by openings up to ``door_m`` wide."""
+    ``close_m`` are closed. Rooms are the parts of it joined by openings up to ``door_m`` wide. Enclosed pockets
+    smaller than ``min_room_m2`` (inside symbols, letters, hatching) hold no robot: their faces are not counted
+    as walls the survey must see."""
     occ8 = (occ > 0).astype(np.uint8)
     cell_m = cell_px * to_map.metres_per_pixel
     dist = cv2.distanceTransform((occ8 == 0).astype(np.uint8), cv2.DIST_L2, 5) * cell_m
@@ -123,6 +134,7 @@ def survey_plan(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tup
         enclosed = inside | interior_cells(occ8, max(1, round(close_m / cell_m)))
     else:
         inside = enclosed = interior_cells(occ8, max(1, round(close_m / cell_m)))
+    enclosed = _without_pockets(enclosed, min_room_m2 / cell_m**2)
     rooms, count = _rooms(inside, dist, door_m)
     free = inside & (dist >= clearance_m)
     step = max(1, round(spacing_m / cell_m))

@@ -37,8 +37,8 @@ class MapDiff:
 
 def diff_points(old: FloatArray, new: FloatArray, tolerance_m: float = 1e-4, cell_m: float = 1.0) -> MapDiff:
     """Points of each map without a counterpart in the other within ``tolerance_m``, and where they are."""
-    if tolerance_m < 0:
-        raise ParameterError(f"tolerance must be >= 0, got {tolerance_m}")
+    if not 0 <= tolerance_m <= 1e3:  # NaN fails this too
+        raise ParameterError(f"expected a tolerance of 0 to 1000 m, got {tolerance_m}")
     if len(old) == 0 or len(new) == 0:
         raise InputError("both maps must have points")
     d_old, _ = cKDTree(new).query(old, distance_upper_bound=tolerance_m + 1e-12)

@@ -83,7 +83,7 @@ def parse_matches(texts: list[str], z: float = 0.0) -> FloatArray:
 
 
 def _cloud(points: FloatArray, voxel: float) -> Any:
-    import open3d as o3d
+    import open3d as o3d  # Open3D (a second to import) loads only when a scan is placed
 
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     return pc.voxel_down_sample(voxel) if voxel > 0 else pc

@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.edits.merging import merge_points
+from plan2pcd.errors import ParameterError
 from plan2pcd.evaluation.rules import FailureRules
 from plan2pcd.evaluation.sequence import Frame, localize_sequence, plot_results, summarize, summary_table
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy, transform_points
@@ -136,6 +137,11 @@ def paper_experiment(
     (a folder of earlier results only with ``force``)."""
 
     t_start = time.perf_counter()
+    if repetitions < 1:
+        raise ParameterError(f"expected at least one repetition, got {repetitions}")
+    if not (dwell_s > 0 and speed_m_s > 0) or not (dwell_s < 1e4 and speed_m_s < 100):  # NaN fails these too
+        raise ParameterError(f"expected a dwell of 0 to 10,000 s and a speed of 0 to 100 m/s, got {dwell_s} s, "
+                             f"{speed_m_s} m/s")  # fmt: skip
     out = Path(out_dir)
     check_results_folder(out, force)
     (out / "maps").mkdir(parents=True, exist_ok=True)

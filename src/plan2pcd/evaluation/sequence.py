@@ -5,6 +5,7 @@ with ground truth, the pose error; failures and recoveries counted; tables and p
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import time
@@ -15,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial.transform import Rotation, Slerp
 
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.evaluation.rules import FailureRules
@@ -53,7 +55,6 @@ class Frame:
 
 def interpolate_poses(stamps: FloatArray, poses: Sequence[FloatArray], at: FloatArray) -> list[FloatArray]:
     """Poses at the times ``at``: translation linear, rotation by spherical interpolation."""
-    from scipy.spatial.transform import Rotation, Slerp
 
     if len(stamps) == 0 or at.min() < stamps[0] - 1e-6 or at.max() > stamps[-1] + 1e-6:
         raise InputError(
@@ -233,7 +234,6 @@ def evaluate_maps(
 def _write_frames(stem: Path, frames: Sequence[Frame]) -> None:
 
     rows = [asdict(f) for f in frames]
-    import io
 
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))

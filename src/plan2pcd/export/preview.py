@@ -14,8 +14,7 @@ from plan2pcd.edits.diff import MapDiff
 from plan2pcd.errors import OutputError
 from plan2pcd.geometry.calibration import PixelToMap
 from plan2pcd.geometry.transforms import transform_points
-from plan2pcd.io.figures import pyplot, write_figure
-from plan2pcd.io.outputs import write_atomic
+from plan2pcd.io.figures import figure_png, pyplot, write_figure
 
 FloatArray = npt.NDArray[np.float64]
 MAX_SIDE_PX = 2400
@@ -61,22 +60,20 @@ def render_build_preview(
     return np.asarray(canvas, dtype=np.uint8)
 
 
-def write_build_preview(
-    path: str | Path,
+def build_preview_png(
     image: npt.NDArray[np.uint8],
     wall_mask: npt.NDArray[np.uint8] | None,
     wall_points_xy: FloatArray,
     pixel_to_map: PixelToMap,
-    crop_offset_px: tuple[int, int],
-    force: bool,
+    crop_offset_px: tuple[int, int] = (0, 0),
     survey_poses_xy: FloatArray | None = None,
-) -> None:
-    """Write the build preview as PNG, atomically."""
+) -> bytes:
+    """The build preview as PNG bytes."""
     ok, buf = cv2.imencode(".png", render_build_preview(image, wall_mask, wall_points_xy, pixel_to_map,
                                                         crop_offset_px, survey_poses_xy))  # fmt: skip
     if not ok:  # pragma: no cover - OpenCV failure
-        raise OutputError(f"cannot encode the preview {path}")
-    write_atomic(Path(path), buf.tobytes(), force)
+        raise OutputError("cannot encode the preview")
+    return bytes(buf.tobytes())
 
 
 def write_diff_preview(path: str | Path, old: FloatArray, diff: MapDiff, force: bool) -> None:
@@ -101,9 +98,9 @@ def write_diff_preview(path: str | Path, old: FloatArray, diff: MapDiff, force: 
     write_figure(path, fig, force)
 
 
-def write_merge_preview(path: str | Path, map_points: FloatArray, scan: FloatArray, T_map_scan_init: FloatArray,
-                        T_map_scan: FloatArray, force: bool) -> None:  # fmt: skip
-    """Top and side views of the scan (red) over the map (grey), before and after refinement."""
+def merge_preview_png(map_points: FloatArray, scan: FloatArray, T_map_scan_init: FloatArray,
+                      T_map_scan: FloatArray) -> bytes:  # fmt: skip
+    """Top and side views of the scan (red) over the map (grey), before and after refinement, as PNG bytes."""
     plt = pyplot()
     before, after = transform_points(T_map_scan_init, scan), transform_points(T_map_scan, scan)
     lo = np.minimum(before.min(axis=0), after.min(axis=0)) - 2.0
@@ -120,4 +117,4 @@ def write_merge_preview(path: str | Path, map_points: FloatArray, scan: FloatArr
             ax.set_ylabel("y [m]" if j == 1 else "z [m]")
             ax.set_aspect("equal")
     axes[0, 0].legend(loc="upper right", markerscale=8)
-    write_figure(path, fig, force)
+    return figure_png(fig)

@@ -47,24 +47,59 @@ def check_results_folder(folder: Path, force: bool) -> None:
 def write_atomic(path: Path, data: bytes, force: bool) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename, so that a reader
     sees the old file or the whole new one, and a failure leaves nothing behind."""
-    check_writable([path], force)
-    parent = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=parent)
+    write_files_atomic([(path, data)], force)
+
+
+def write_files_atomic(files: Sequence[tuple[Path, bytes]], force: bool) -> None:
+    """Write several files as one: each goes to a temporary file beside it first, and only when every one of
+    them is written whole are they renamed into place; a failure (a full disk, a folder that refuses the file,
+    an interrupt) before that leaves none of them behind and the old files as they were."""
+    paths = [Path(p) for p, _ in files]
+    check_writable(paths, force)
+    staged: list[tuple[str, Path]] = []
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        if not force and path.exists():
-            raise OutputError(f"{path} appeared while it was being written; use --force to overwrite it")
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        for path, (_, data) in zip(paths, files, strict=True):
+            parent = path.parent if str(path.parent) else Path(".")
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=parent)
+            staged.append((tmp, path))
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, 0o666 & ~_umask())
+        with _folders_locked({path.parent if str(path.parent) else Path(".") for path in paths}):
+            # Renamed together under a lock of their folders: two runs writing the same map and recipe at once
+            # leave one run's pair, never one run's map beside the other's recipe.
+            for _, path in staged:
+                if not force and path.exists():
+                    raise OutputError(f"{path} appeared while it was being written; use --force to overwrite it")
+            for tmp, path in staged:
+                os.replace(tmp, path)
     except BaseException as exc:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        for tmp, _ in staged:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
         if isinstance(exc, OSError):
-            raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+            where = staged[-1][1] if staged else paths[0]
+            raise OutputError(f"cannot write {where}: {exc.strerror or exc}") from None
         raise
+
+
+@contextlib.contextmanager
+def _folders_locked(folders: Iterable[Path]) -> Iterator[None]:
+    """An exclusive advisory lock (flock) on each folder, in a fixed order, for the body's renames."""
+    import fcntl
+
+    fds = []
+    try:
+        for folder in sorted({f.resolve() for f in folders}):
+            fd = os.open(folder, os.O_RDONLY)
+            fds.append(fd)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        for fd in reversed(fds):
+            os.close(fd)  # closing releases the lock
 
 
 def _umask() -> int:

@@ -5,14 +5,18 @@ Bags are read and written with rosbags; no ROS installation is needed.
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial.transform import Rotation
 
 from plan2pcd.errors import InputError, OutputError
+from plan2pcd.io.outputs import write_atomic
+from plan2pcd.io.pcd import encode_pcd, read_pcd
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -65,9 +69,7 @@ class PointCloud2Like(Protocol):
 
 def write_tum(path: Path, stamps: npt.ArrayLike, poses: Sequence[FloatArray]) -> None:
     """TUM format: ``t x y z qx qy qz qw`` per line."""
-    from scipy.spatial.transform import Rotation
 
-    from plan2pcd.io.outputs import write_atomic
 
     lines = ["# timestamp x y z qx qy qz qw (T_map_sensor)"]
     for t, m in zip(np.asarray(stamps, dtype=np.float64).tolist(), poses, strict=True):
@@ -78,7 +80,6 @@ def write_tum(path: Path, stamps: npt.ArrayLike, poses: Sequence[FloatArray]) ->
 
 def read_tum(path: Path) -> tuple[FloatArray, list[FloatArray]]:
     """Stamps (s) and 4x4 poses of a TUM file."""
-    from scipy.spatial.transform import Rotation
 
     path = Path(path)
     if not path.is_file():
@@ -99,6 +100,7 @@ def read_tum(path: Path) -> tuple[FloatArray, list[FloatArray]]:
 
 
 def _typestore() -> Typestore:
+    # rosbags is imported in the functions that read or write bags: plan2pcd --help and builds do not load it.
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_HUMBLE)
@@ -108,7 +110,6 @@ def write_bag(path: Path, stamps: npt.ArrayLike, scans: Sequence[npt.NDArray[np.
               rings: Sequence[npt.NDArray[np.uint16]], topic: str = "/points_raw", frame_id: str = "velodyne",
               force: bool = False) -> None:  # fmt: skip
     """A ROS 2 bag (mcap) with one ``sensor_msgs/msg/PointCloud2`` (x y z intensity ring) per scan."""
-    import shutil
 
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys.stores.ros2_humble import builtin_interfaces__msg__Time as Time
@@ -206,7 +207,6 @@ def read_scans(path: Path, topic: str | None = None) -> Iterator[tuple[float, Fl
 
 
 def _read_pcd_folder(path: Path) -> Iterator[tuple[float, FloatArray]]:
-    from plan2pcd.io.pcd import read_pcd
 
     files = sorted(path.glob("*.pcd"))
     stamps: FloatArray | None = None
@@ -224,8 +224,6 @@ def write_pcd_folder(
     path: Path, stamps: npt.ArrayLike, scans: Sequence[npt.NDArray[np.floating[Any]]], force: bool = False
 ) -> None:
     """One PCD file a scan (``000000.pcd`` ...) and ``stamps.txt``."""
-    from plan2pcd.io.outputs import write_atomic
-    from plan2pcd.io.pcd import encode_pcd
 
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)

@@ -17,7 +17,7 @@ class NdtConfig(BaseModel):
     N runs on at most N threads (no more than the cores); the alignment is the same, to the bit, for any
     number."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # every number finite
 
     resolution_m: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1.0
     leaf_m: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 2.0  # scan voxel grid filter; 0 = off

@@ -15,7 +15,8 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.errors import InputError, ParameterError
-from plan2pcd.geometry.transforms import check_transform
+from plan2pcd.geometry.transforms import check_transform, xyzrpy_from_matrix
+from plan2pcd.io.pcd import read_pcd
 from plan2pcd.localization.config import NdtConfig
 from plan2pcd.localization.ndt import (
     _SEARCH_CODE,
@@ -73,7 +74,6 @@ class NdtResult:
     threads: int = 1  # threads that evaluated the score (NdtConfig.threads)
 
     def to_dict(self) -> dict[str, Any]:
-        from plan2pcd.geometry.transforms import xyzrpy_from_matrix
 
         x, y, z, roll, pitch, yaw = xyzrpy_from_matrix(self.T_map_sensor)
         return {
@@ -152,11 +152,11 @@ class NdtMatcher:
 
     def align(self, scan_points: npt.ArrayLike, T_map_sensor_init: npt.ArrayLike) -> NdtResult:
         """Align a scan to the map from an initial pose, as PCL's ``align`` does."""
-        t_init = check_transform(T_map_sensor_init, "the initial pose")
+        T_map_sensor_start = check_transform(T_map_sensor_init, "the initial pose")
         t0 = time.perf_counter()
         src = self.prepare_scan(scan_points)
         t1 = time.perf_counter()
-        result = self._newton(src, t_init)
+        result = self._newton(src, T_map_sensor_start)
         t2 = time.perf_counter()
         final = self._score(src, result["T"], result["threads"])
         # A scan that meets no voxel has a zero gradient: PCL calls that converged; it is not a match.
@@ -188,12 +188,12 @@ class NdtMatcher:
         n = len(src)
         return Scores(total / n, best / found if found else 0.0, total, n, int(found))
 
-    def _newton(self, src: FloatArray, t_init: FloatArray) -> dict[str, Any]:
+    def _newton(self, src: FloatArray, T_map_sensor_start: FloatArray) -> dict[str, Any]:
         cfg = self.config
         threads = self.threads_for(len(src))
         with numba_threads(threads):
             p, score, hess, iterations, converged, hit_max, history = newton_align(
-                src, _p_from_matrix(t_init), self.d1, self.d2, self._mode, self._grid, cfg.step_size,
+                src, _p_from_matrix(T_map_sensor_start), self.d1, self.d2, self._mode, self._grid, cfg.step_size,
                 cfg.trans_epsilon, cfg.max_iterations, threads > 1,
             )  # fmt: skip
         with np.errstate(all="ignore"):
@@ -212,7 +212,6 @@ def match_files(
 ) -> NdtResult:
     """Read a map and a scan (PCD files) and align the scan from an initial pose; an :class:`InputError` when
     no scan point comes near a map voxel (the initial pose, or the frames, are wrong)."""
-    from plan2pcd.io.pcd import read_pcd
 
     matcher = NdtMatcher(read_pcd(Path(map_path)).points, config)
     result = matcher.align(read_pcd(Path(scan_path)).points, T_map_sensor_init)

@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.geometry.extent import check_extent
 from plan2pcd.modes import NeighborSearch
 
 if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
@@ -80,6 +81,7 @@ def check_points(points: npt.ArrayLike, what: str) -> FloatArray:
     if not np.isfinite(p).all():
         bad = ~np.isfinite(p).all(axis=1)
         raise InputError(f"{what} has {int(bad.sum())} points with NaN or infinite coordinates")
+    check_extent(p, what)  # before any kernel: voxel indices of far points overflow (a crash, not an error)
     return p
 
 
@@ -89,6 +91,8 @@ def _voxel_index(
     # PCL: ijk = floor(p * (1 / leaf)) in float; min_b from the minimum point; idx = ijk - min_b dotted with
     # (1, nx, nx * ny).
     inv = np.float32(1.0 / size)
+    if not np.isfinite(inv):
+        raise ParameterError(f"a voxel size of {size:g} m is too small: expected at least 1e-30 m")
     ijk = np.floor(points.astype(np.float32) * inv).astype(np.int64)
     lo = ijk.min(axis=0)
     dims = ijk.max(axis=0) - lo + 1

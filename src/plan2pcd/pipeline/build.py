@@ -18,9 +18,9 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.errors import ParameterError
-from plan2pcd.export.preview import write_build_preview
+from plan2pcd.export.preview import build_preview_png
 from plan2pcd.geometry.calibration import PairResidual, PixelToMap, ScaleResult
-from plan2pcd.io.outputs import check_writable, write_atomic
+from plan2pcd.io.outputs import check_writable, write_files_atomic
 from plan2pcd.io.pcd import data_encoding, encode_pcd
 from plan2pcd.pipeline.points import Progress, StepTimer, drawing_points
 from plan2pcd.pipeline.replay import apply_merges, apply_updates
@@ -156,20 +156,22 @@ def build_map(
     )  # fmt: skip
     result = BuildResult(points, drawn.wall_points_xy, drawn.pixel_to_map, scale, saved_recipe, report,
                          drawn.wall_mask, (crop[0], crop[1]), survey_poses_xy=drawn.survey_poses_xy)  # fmt: skip
-    if out_path is not None:
+    files: list[tuple[Path, bytes]] = []  # written as one: all of them, or none
+    if out_path is not None or preview_path is not None:
         with step("write"):
-            data = encode_pcd(points, recipe.output.format, _intensity(recipe, len(points)))
-            write_atomic(out_path, data, force)
-            report.figures["encoding"] = data_encoding(data)
-            report.map_sha256 = hashlib.sha256(data).hexdigest()
-            rpath = recipe_path_for(out_path)
-            write_atomic(rpath, recipe_yaml(saved_recipe, report.to_dict(), rpath).encode("utf-8"), force)
-        result.map_path, result.recipe_path = out_path, rpath
-    if preview_path is not None:
-
-        write_build_preview(preview_path, drawn.image, result.wall_mask, result.wall_points_xy, result.pixel_to_map,
-                            result.crop_offset_px, force, result.survey_poses_xy)  # fmt: skip
-        result.preview_path = preview_path
+            if out_path is not None:
+                data = encode_pcd(points, recipe.output.format, _intensity(recipe, len(points)))
+                report.figures["encoding"] = data_encoding(data)
+                report.map_sha256 = hashlib.sha256(data).hexdigest()
+                rpath = recipe_path_for(out_path)
+                files += [(out_path, data), (rpath, recipe_yaml(saved_recipe, report.to_dict(), rpath).encode())]
+                result.map_path, result.recipe_path = out_path, rpath
+            if preview_path is not None:
+                png = build_preview_png(drawn.image, result.wall_mask, result.wall_points_xy, result.pixel_to_map,
+                                        result.crop_offset_px, result.survey_poses_xy)  # fmt: skip
+                files.append((preview_path, png))
+                result.preview_path = preview_path
+            write_files_atomic(files, force)
     log.info("built %d points from %s", len(points), recipe.drawing)
     return result
 

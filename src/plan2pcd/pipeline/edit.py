@@ -21,10 +21,10 @@ from plan2pcd.edits.merging import MergeOutcome, merge_points
 from plan2pcd.edits.region import RegionUpdate, check_polygon, check_region_overlaps, update_points
 from plan2pcd.edits.registration import Placement, given_placement, median_spacing, register_scan
 from plan2pcd.errors import ParameterError, PlacementError
-from plan2pcd.export.preview import write_diff_preview, write_merge_preview
+from plan2pcd.export.preview import merge_preview_png, write_diff_preview
 from plan2pcd.geometry.transforms import check_transform, transform_points
 from plan2pcd.io.images import file_sha256, probe
-from plan2pcd.io.outputs import check_writable, write_atomic
+from plan2pcd.io.outputs import check_writable, write_files_atomic
 from plan2pcd.io.pcd import PcdCloud, encode_pcd, read_pcd
 from plan2pcd.io.scans import length_unit, read_scan, up_axis
 from plan2pcd.modes import LengthUnit, PcdEncoding, UpAxis, UpdateAction
@@ -104,21 +104,22 @@ def merge_scan(
     preview_path = Path(preview) if preview is not None else None
     out_recipe = recipe_path_for(output)
     check_writable([output, out_recipe] + ([preview_path] if preview_path is not None else []), force)
-    t_init = check_transform(T_map_scan_init, "the initial pose of the scan")
+    T_map_scan_start = check_transform(T_map_scan_init, "the initial pose of the scan")
     unit, axis = length_unit(units), up_axis(up)
-    if gap_m is not None and not gap_m > 0:
-        raise ParameterError(f"expected a positive gap, got {gap_m}")
+    if gap_m is not None and not 0.001 <= gap_m <= 100:  # NaN fails these too
+        raise ParameterError(f"expected a gap of 0.001 to 100 m, got {gap_m}")
+    if keyframe_radius_m is not None and not 0 < keyframe_radius_m <= 100:
+        raise ParameterError(f"expected a key-frame radius above 0 and at most 100 m, got {keyframe_radius_m}")
+    if not 0 <= min_fitness <= 1:
+        raise ParameterError(f"expected a least fitness of 0 to 1, got {min_fitness}")
     cloud = read_pcd(map_path)
     recipe = recipe_of(map_path)
     gap = gap_m or (recipe.sampling.gap_m if recipe is not None else median_spacing(cloud.points))
     scan = read_scan(scan_path, unit, axis, mesh_spacing_m=gap / 2, seed=0)
     if refine:
-        placement = register_scan(cloud.points, scan.points, t_init, gap, min_fitness)
+        placement = register_scan(cloud.points, scan.points, T_map_scan_start, gap, min_fitness)
     else:
-        placement = given_placement(cloud.points, scan.points, t_init, gap)
-    if preview_path is not None and (placement.accepted or accept):
-
-        write_merge_preview(preview_path, cloud.points, scan.points, t_init, placement.T_map_scan, force)
+        placement = given_placement(cloud.points, scan.points, T_map_scan_start, gap)
     refuse_unless_accepted(placement, accept)
     z_floor = recipe.extrusion.z_min_m if recipe is not None else None
     outcome = merge_points(cloud.points, transform_points(placement.T_map_scan, scan.points), gap,
@@ -139,9 +140,12 @@ def merge_scan(
         else:
             new_recipe = revised(recipe, merges=[*recipe.merges, step])
     text = edited_map_yaml(new_recipe, data, map_path, "merge", step.model_dump(mode="json"), record, out_recipe)
-    write_atomic(output, data, force)
-    write_atomic(out_recipe, text.encode("utf-8"), force)
-    return MergeReport(placement, t_init, outcome, output, out_recipe, recipe is not None, preview_path)
+    files = [(output, data), (out_recipe, text.encode("utf-8"))]
+    if preview_path is not None:
+        png = merge_preview_png(cloud.points, scan.points, T_map_scan_start, placement.T_map_scan)
+        files.append((preview_path, png))
+    write_files_atomic(files, force)  # the map, its recipe and the preview: all, or none
+    return MergeReport(placement, T_map_scan_start, outcome, output, out_recipe, recipe is not None, preview_path)
 
 
 @dataclass
@@ -257,8 +261,7 @@ def update_map(
     new_recipe = revised(recipe, updates=[*recipe.updates, step]) if recipe is not None else None
     record = {"action": act.value, "removed": res.removed, "added": res.added}
     text = edited_map_yaml(new_recipe, data, map_path, "update", step.model_dump(mode="json"), record, out_recipe)
-    write_atomic(output, data, force)
-    write_atomic(out_recipe, text.encode("utf-8"), force)
+    write_files_atomic([(output, data), (out_recipe, text.encode("utf-8"))], force)
     return UpdateReport(act, poly, res.removed, res.added, res.kept, output, out_recipe, recipe is not None,
                         time.perf_counter() - t0)  # fmt: skip
 

@@ -11,7 +11,7 @@ from typing import Any
 import yaml
 
 from plan2pcd import __version__
-from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.errors import InputError, OutputError, ParameterError
 from plan2pcd.geometry.calibration import PairMeasurement, PixelToMap, ScaleResult, scale_from_dpi, scale_from_pairs
 from plan2pcd.io.images import file_sha256
 from plan2pcd.recipe.model import BuildRecipe, Scale, load_recipe
@@ -22,7 +22,10 @@ HEADER = "# plan2pcd build recipe and report. Rebuild the map with: plan2pcd bui
 
 def recipe_path_for(map_path: str | Path) -> Path:
     """Where the recipe of a map is saved: beside it, same name, ``.yaml``."""
-    return Path(map_path).with_suffix(".yaml")
+    path = Path(map_path)
+    if not path.name:
+        raise OutputError("expected an output file name, got an empty name (or the current folder)")
+    return path.with_suffix(".yaml")
 
 
 def _relative(path: Path, recipe_path: Path) -> str:

@@ -20,7 +20,8 @@ Rect = tuple[int, int, int, int]
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_enum_values=False)
+    # Every number of a recipe is finite: an infinite height or a NaN gap is refused here, before any work.
+    model_config = ConfigDict(extra="forbid", frozen=True, use_enum_values=False, allow_inf_nan=False)
 
 
 class ScalePair(_Section):
@@ -65,9 +66,10 @@ class Preprocess(_Section):
 class Scale(_Section):
     """Metres per pixel, given one of three ways, and the pixel that becomes the map origin."""
 
-    metres_per_pixel: PositiveFloat | None = None
-    dpi: PositiveFloat | None = None
-    drawing_scale: PositiveFloat | None = None
+    # A pixel of a drawing spans at least a micrometre and at most 10 m; scans run from 1 to 100,000 dpi.
+    metres_per_pixel: Annotated[float, Field(ge=1e-6, le=10.0)] | None = None
+    dpi: Annotated[float, Field(ge=1.0, le=1e5)] | None = None
+    drawing_scale: Annotated[float, Field(gt=0, le=1e6)] | None = None
     pairs: list[ScalePair] = []
     origin_px: Point | None = None
     rotate_deg: float = 0.0
@@ -97,14 +99,14 @@ class Sampling(_Section):
     """How wall pixels become evenly spaced points."""
 
     walls: WallMode = WallMode.FILL
-    gap_m: PositiveFloat = 0.2
+    gap_m: Annotated[float, Field(ge=0.001, le=100.0)] = 0.2  # a millimetre to 100 m
     spacing_tolerance: Annotated[float, Field(ge=0, le=0.5)] = 0.05
     jitter_m: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
-    seed: int = 0
-    survey_spacing_m: Annotated[float, Field(gt=0)] = 2.0  # --walls survey: grid of LiDAR poses in free space
-    survey_height_m: Annotated[float, Field(gt=0)] = 1.0  # ... at this height
-    survey_clearance_m: Annotated[float, Field(ge=0)] = 0.5  # ... at least this far from walls
-    survey_close_m: Annotated[float, Field(ge=0)] = 6.0  # openings up to this wide close the building
+    seed: Annotated[int, Field(ge=0)] = 0
+    survey_spacing_m: Annotated[float, Field(gt=0, le=1000.0)] = 2.0  # --walls survey: grid of LiDAR poses
+    survey_height_m: Annotated[float, Field(gt=0, le=1000.0)] = 1.0  # ... at this height
+    survey_clearance_m: Annotated[float, Field(ge=0, le=100.0)] = 0.5  # ... at least this far from walls
+    survey_close_m: Annotated[float, Field(ge=0, le=100.0)] = 6.0  # openings up to this wide close the building
     survey_seeds_m: list[tuple[float, float]] = []  # map points in the free space to survey (else: all inside)
     survey_lidar: str = "vlp16"  # ... with this LiDAR model (vlp16 or a YAML file)
     survey_min_coverage: Annotated[float, Field(ge=0, le=1)] = 0.9  # share of the walls the survey must see
@@ -114,12 +116,12 @@ class Sampling(_Section):
 class Extrusion(_Section):
     """Heights of the wall points, and optional floor points."""
 
-    z_min_m: float = 0.0
-    height_m: PositiveFloat = 3.0
-    z_gap_m: PositiveFloat | None = None
+    z_min_m: Annotated[float, Field(ge=-1000.0, le=1000.0)] = 0.0
+    height_m: Annotated[float, Field(gt=0, le=1000.0)] = 3.0
+    z_gap_m: Annotated[float, Field(ge=0.001, le=1000.0)] | None = None
     floor: bool = False
-    floor_close_m: Annotated[float, Field(ge=0)] = 2.0
-    ceiling_m: Annotated[float, Field(gt=0)] | None = None  # --walls survey: a ceiling at this height
+    floor_close_m: Annotated[float, Field(ge=0, le=100.0)] = 2.0
+    ceiling_m: Annotated[float, Field(gt=0, le=1000.0)] | None = None  # --walls survey: a ceiling at this height
 
     @model_validator(mode="after")
     def _check(self) -> Extrusion:
@@ -145,7 +147,7 @@ class MergeStep(_Section):
     T_map_scan: list[list[float]]
     replace_footprint: bool = False
     keyframe_radius_m: Annotated[float, Field(gt=0)] | None = None
-    mesh_seed: int = 0
+    mesh_seed: Annotated[int, Field(ge=0)] = 0
 
     @model_validator(mode="after")
     def _check(self) -> MergeStep:

@@ -19,7 +19,7 @@ FloatArray = npt.NDArray[np.float64]
 class SimModel(BaseModel):
     """A simulation model: unknown keys are refused and a model, once made, does not change."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # every number finite
 
 
 M = TypeVar("M", bound=SimModel)
