@@ -104,24 +104,28 @@ def run_one(name: str, tw: TracedWalls, walls: str, tolerance: float, extra: dic
         found_length_m=round(sc.found_length_m, 2),
         score_s=round(time.perf_counter() - t1, 2),
         wall_pixels=res.report.figures.get("wall_pixels"),
+        survey_coverage=res.report.figures.get("survey_coverage"),
     )
     return row
 
 
 def table(rows: list[dict[str, Any]]) -> str:
+    survey = any(r.get("survey_coverage") is not None for r in rows)
     head = "| drawing | size px | m/px | map points | wall points (2D) | precision | recall | build s |"
-    lines = [head, "|---|---|---|---|---|---|---|---|"]
+    head += " survey coverage |" if survey else ""
+    lines = [head, "|---|---|---|---|---|---|---|---|" + ("---|" if survey else "")]
     refused = []
     for r in rows:
         size = f"{r['size_px'][0]} x {r['size_px'][1]}"
         if "error" in r:
             refused.append(f"{r['drawing']}: {r['error']}")
             lines.append(f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | refused | - | - | - | "
-                         f"{r['build_s']:.2f} |")  # fmt: skip
+                         f"{r['build_s']:.2f} |" + (" - |" if survey else ""))  # fmt: skip
             continue
+        cov = f" {r['survey_coverage']:.3f} |" if survey else ""
         lines.append(
             f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | {r['map_points']:,} | {r['wall_points_xy']:,} "
-            f"| {r['precision']:.3f} | {r['recall']:.3f} | {r['build_s']:.2f} |"
+            f"| {r['precision']:.3f} | {r['recall']:.3f} | {r['build_s']:.2f} |{cov}"
         )
     if refused:
         lines += ["", "refused:"] + [f"- {x}" for x in refused]

@@ -287,3 +287,23 @@ def test_scans_take_transforms_named_by_frames() -> None:
     ((pts, rings),) = list(rc.scans(T_map_sensors=[T_map_sensor], rng=np.random.default_rng(0)))
     np.testing.assert_allclose(pts, rc.scan(T_map_sensor, np.random.default_rng(0)), atol=1e-6)
     assert rings.tolist() == [0, 0, 0, 0]
+
+
+def test_an_interrupted_run_leaves_the_earlier_run_whole(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Ctrl-C (or SIGTERM, which the command line turns into the same) while the new ground truth is written,
+    # after the new scans: the earlier run's files are untouched and no temporary folder is left.
+    import plan2pcd.simulation.run as run_module
+
+    traj = Trajectory(test_points=TestPointsTrajectory(order=["A", "B"], dwell_s=0.2, speed_m_s=2.0))
+    simulate(ROOM, tmp_path, trajectory=traj, fmt="pcd", seed=1)
+    before = {p.relative_to(tmp_path): p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_module, "write_tum", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(ROOM, tmp_path, trajectory=traj, fmt="pcd", seed=2, force=True)
+    after = {p.relative_to(tmp_path): p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    assert after == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []

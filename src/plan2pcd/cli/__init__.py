@@ -8,7 +8,9 @@ the library. Heavy modules (OpenCV, numba, Open3D, rosbags, matplotlib) are impo
 from __future__ import annotations
 
 import logging
+import signal
 import sys
+import threading
 
 import typer
 from click.exceptions import NoArgsIsHelpError
@@ -24,6 +26,10 @@ __all__ = ["app", "main"]
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; known errors print one line and exit with status 1."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
+    previous = signal.getsignal(signal.SIGTERM)
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM ends a command as Ctrl-C does: its temporary outputs are removed on the way out.
+        signal.signal(signal.SIGTERM, _terminated)
     try:
         code = app(args=argv, prog_name="plan2pcd", standalone_mode=False)
     except Plan2PcdError as exc:
@@ -53,9 +59,16 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo(f"plan2pcd: error: unexpected {type(exc).__name__}{': ' + first if first else ''} (this is a "
                    f"bug; the traceback is in {log_path})", err=True)  # fmt: skip
         code = 1
+    finally:
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, previous)
     if argv is None:
         sys.exit(code if isinstance(code, int) else 0)
     return code if isinstance(code, int) else 0
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _write_crash_log(exc: BaseException) -> str:

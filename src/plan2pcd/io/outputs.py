@@ -127,6 +127,44 @@ def staged_folder(folder: str | Path, force: bool, owns: Sequence[str] = ()) -> 
         raise
 
 
+@contextlib.contextmanager
+def staged_outputs(folder: str | Path, names: Sequence[str], force: bool) -> Iterator[Path]:
+    """The outputs ``names`` (files or folders) of a run in ``folder``, written whole or not at all: the body
+    writes them into a temporary folder inside ``folder``; when it ends they replace the old ones, each moved
+    aside only at that moment; on an error, an interrupt (Ctrl-C) or SIGTERM the temporary folder is removed and
+    the old outputs stay as they were. An existing output is refused unless ``force``."""
+    out = Path(folder)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"expected an output folder, got a file: {out}")
+    for name in names:
+        if (out / name).exists() and not force:
+            raise OutputError(f"{out / name} exists; use --force to overwrite it")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not out.exists() and not parent.is_dir():
+        raise OutputError(f"cannot write {out}: folder {parent} does not exist")
+    created = not out.exists()
+    out.mkdir(exist_ok=True)
+    if created:
+        os.chmod(out, 0o777 & ~_umask())
+    stage = Path(tempfile.mkdtemp(prefix=".plan2pcd-run-", dir=out))
+    try:
+        yield stage
+        for name in names:
+            new, target = stage / name, out / name
+            if not new.exists():
+                continue
+            old = stage / f".old-{name}"
+            if target.exists():
+                target.rename(old)
+            new.rename(target)
+        shutil.rmtree(stage)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+
+
 def _foreign(folder: Path, owns: Sequence[str]) -> Path | None:
     """The first entry of ``folder`` (depth first, sorted) that no pattern of ``owns`` covers."""
     for path in sorted(folder.rglob("*")):

@@ -11,8 +11,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from plan2pcd.errors import OutputError, ParameterError
+from plan2pcd.errors import ParameterError
 from plan2pcd.geometry.transforms import transform_points
+from plan2pcd.io.outputs import staged_outputs
 from plan2pcd.io.pcd import write_pcd
 from plan2pcd.io.recordings import T0_S, write_bag, write_pcd_folder, write_tum
 from plan2pcd.localization.ndt import voxel_filter
@@ -107,23 +108,21 @@ def simulate(
     form = recording_format(fmt)
     sc = load_scene(scene) if not isinstance(scene, Scene) else scene
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    data_path = out / ("scans" if form is RecordingFormat.PCD else "bag")
-    gt_path, map_path = out / "ground_truth.tum", out / "lidar_map.pcd"
-    for p in (data_path, gt_path) + ((map_path,) if lidar_map_voxel_m else ()):
-        if p.exists() and not force:
-            raise OutputError(f"{p} exists; use --force to overwrite it")
-    t0 = time.perf_counter()
-    sim = simulate_scans(sc, lidar, trajectory, seed)
-    elapsed = time.perf_counter() - t0
-    stamps = T0_S + sim.stamps
-    if form is RecordingFormat.BAG:
-        write_bag(data_path, stamps, sim.scans, sim.rings, topic=topic, force=force)
-    else:
-        write_pcd_folder(data_path, stamps, sim.scans, force=force)
-    write_tum(gt_path, stamps, sim.poses)
-    if lidar_map_voxel_m:
-        write_pcd(map_path, lidar_map(sim, lidar_map_voxel_m), force=force)
+    names = ["scans" if form is RecordingFormat.PCD else "bag", "ground_truth.tum"]
+    names += ["lidar_map.pcd"] if lidar_map_voxel_m else []
+    data_path, gt_path, map_path = out / names[0], out / "ground_truth.tum", out / "lidar_map.pcd"
+    with staged_outputs(out, names, force) as stage:  # the old run stays whole until the new one is
+        t0 = time.perf_counter()
+        sim = simulate_scans(sc, lidar, trajectory, seed)
+        elapsed = time.perf_counter() - t0
+        stamps = T0_S + sim.stamps
+        if form is RecordingFormat.BAG:
+            write_bag(stage / names[0], stamps, sim.scans, sim.rings, topic=topic)
+        else:
+            write_pcd_folder(stage / names[0], stamps, sim.scans)
+        write_tum(stage / "ground_truth.tum", stamps, sim.poses)
+        if lidar_map_voxel_m:
+            write_pcd(stage / "lidar_map.pcd", lidar_map(sim, lidar_map_voxel_m))
     return SimulationReport(len(sim.scans), float(sim.stamps[-1]) if len(sim.stamps) else 0.0,
                             len(sim.scans) / elapsed if elapsed else 0.0, data_path, gt_path,
                             map_path if lidar_map_voxel_m else None)  # fmt: skip
