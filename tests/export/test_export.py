@@ -260,3 +260,14 @@ def test_force_never_deletes_files_it_did_not_write(tmp_path: Path, kind: str) -
         os.umask(old)
     assert stat.S_IMODE(out.stat().st_mode) == 0o755
     assert all(stat.S_IMODE(p.stat().st_mode) & 0o044 == 0o044 for p in out.rglob("*"))
+
+
+def test_an_export_that_cannot_write_one_target_writes_none(tmp_path: Path) -> None:
+    from plan2pcd.pipeline.bundle import export_map
+
+    draw_walls(tmp_path / "room.png", (400, 300), [(0, 0, 400, 10), (0, 290, 400, 300), (0, 10, 10, 290)])
+    build_map(tmp_path / "room.png", tmp_path / "m.pcd", metres_per_pixel=0.02)
+    (tmp_path / "taken").write_text("a file where the Nav2 folder should go")
+    with pytest.raises(OutputError, match="got a file"):
+        export_map(tmp_path / "m.pcd", autoware=tmp_path / "aw", nav2=tmp_path / "taken")
+    assert not (tmp_path / "aw").exists()

@@ -177,7 +177,13 @@ def _foreign(folder: Path, owns: Sequence[str]) -> Path | None:
     return None
 
 
-def _prepare_folder(folder: Path, force: bool, owns: Sequence[str] = ()) -> Path:
+def check_folder(folder: Path, force: bool, owns: Sequence[str] = ()) -> None:
+    """Refuse, before any work, what :func:`staged_folder` would refuse (so a command that writes several
+    folders writes none when one of them cannot be written)."""
+    _prepare_folder(folder, force, owns, dry_run=True)
+
+
+def _prepare_folder(folder: Path, force: bool, owns: Sequence[str] = (), dry_run: bool = False) -> Path:
     if folder.exists() and not folder.is_dir():
         raise OutputError(f"expected an output folder, got a file: {folder}")
     if folder.is_dir() and any(folder.iterdir()):
@@ -192,6 +198,8 @@ def _prepare_folder(folder: Path, force: bool, owns: Sequence[str] = ()) -> Path
     parent = folder.parent if str(folder.parent) else Path(".")
     if not parent.is_dir():
         raise OutputError(f"cannot write {folder}: folder {parent} does not exist")
+    if dry_run:
+        return folder
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=parent))
     except OSError as exc:

@@ -13,7 +13,7 @@ from plan2pcd.export.autoware import OWNS as AUTOWARE_OWNS
 from plan2pcd.export.nav2 import OWNS as NAV2_OWNS
 from plan2pcd.export.nav2 import export_nav2
 from plan2pcd.export.ply import export_ply
-from plan2pcd.io.outputs import staged_folder
+from plan2pcd.io.outputs import check_folder, check_writable, staged_folder
 from plan2pcd.io.pcd import read_pcd
 from plan2pcd.pipeline.build import build_map
 from plan2pcd.pipeline.points import Progress
@@ -89,6 +89,13 @@ def export_map(
     the recipe that describes the map, checked by the map's hash) and viewers (PLY)."""
     if autoware is None and nav2 is None and ply is None:
         raise ParameterError("expected --autoware DIR, --nav2 DIR or --ply FILE (or several)")
+    # Every target checked first: an export that cannot write one of them writes none.
+    if autoware is not None:
+        check_folder(Path(autoware), force, AUTOWARE_OWNS)
+    if nav2 is not None:
+        check_folder(Path(nav2), force, NAV2_OWNS)
+    if ply is not None:
+        check_writable([Path(ply)], force)
     cloud = read_pcd(Path(map_path))
     recipe = None
     if nav2 is not None:
