@@ -253,7 +253,7 @@ def test_a_bug_is_one_line_and_a_log_file(capsys: pytest.CaptureFixture[str], pl
 )
 def test_out_of_range_values_are_one_line(capsys: pytest.CaptureFixture[str], plan: Path, tmp_path: Path,
                                           option: str, value: str, expected: str) -> None:  # fmt: skip
-    args = ["build", plan, "--metres-per-pixel", "0.01", "-o", tmp_path / "m.pcd", option, value]
+    args: list[str | Path] = ["build", plan, "--metres-per-pixel", "0.01", "-o", tmp_path / "m.pcd", option, value]
     code, _, err = run(capsys, *args)
     assert code == 1 and err.strip().count("\n") == 0 and expected in err, err
     assert not (tmp_path / "m.pcd").exists()
