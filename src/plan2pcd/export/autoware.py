@@ -25,6 +25,7 @@ from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.geometry.extent import check_extent
 from plan2pcd.io.outputs import staged_folder
 from plan2pcd.io.pcd import encode_pcd, read_pcd
+from plan2pcd.io.yamlfile import read_yaml
 from plan2pcd.localization.ndt import voxel_filter
 from plan2pcd.modes import PcdEncoding
 
@@ -135,7 +136,7 @@ def read_autoware_tiles(folder: str | Path) -> tuple[dict[str, Any], dict[str, F
         raise InputError(f"{folder}: no {METADATA}")
     if not tile_dir.is_dir():
         raise InputError(f"{folder}: no tile folder {POINTCLOUD}/")
-    meta = yaml.safe_load(meta_path.read_text())
+    meta = read_yaml(meta_path)
     if not isinstance(meta, dict):
         raise InputError(f"{meta_path}: expected a mapping, got {type(meta).__name__}")
     for key in RESOLUTIONS:

@@ -14,6 +14,7 @@ from plan2pcd import __version__
 from plan2pcd.errors import InputError, OutputError, ParameterError
 from plan2pcd.geometry.calibration import PairMeasurement, PixelToMap, ScaleResult, scale_from_dpi, scale_from_pairs
 from plan2pcd.io.images import file_sha256
+from plan2pcd.io.yamlfile import read_yaml
 from plan2pcd.recipe.model import BuildRecipe, Scale, load_recipe
 
 Rect = tuple[int, int, int, int]
@@ -73,10 +74,7 @@ def recipe_of(map_path: str | Path) -> BuildRecipe | None:
     path = recipe_path_for(map_path)
     if not path.is_file():
         return None
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    doc = read_yaml(path)
     if not isinstance(doc, dict) or "recipe" not in doc:
         return None
     report = doc.get("report")

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.io.yamlfile import read_yaml
 from plan2pcd.modes import Binarization, LengthUnit, PcdEncoding, UpAxis, UpdateAction, WallMode
 from plan2pcd.validation import revised, validated
 
@@ -258,10 +258,7 @@ def load_recipe(path: str | Path) -> BuildRecipe:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"recipe not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = read_yaml(path)
     if isinstance(data, dict) and "recipe" in data:
         data = data["recipe"]
     if not isinstance(data, dict):

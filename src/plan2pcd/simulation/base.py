@@ -7,10 +7,10 @@ from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
-import yaml
 from pydantic import BaseModel, ConfigDict
 
 from plan2pcd.errors import InputError
+from plan2pcd.io.yamlfile import read_yaml
 from plan2pcd.validation import validated
 
 FloatArray = npt.NDArray[np.float64]
@@ -30,8 +30,4 @@ def load_model(cls: type[M], path: str | Path, what: str) -> M:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{what} not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise InputError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-    return validated(cls, data, f"{path}: invalid {what}: ", error=InputError)
+    return validated(cls, read_yaml(path), f"{path}: invalid {what}: ", error=InputError)
