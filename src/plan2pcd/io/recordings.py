@@ -5,6 +5,7 @@ Bags are read and written with rosbags; no ROS installation is needed.
 
 from __future__ import annotations
 
+import re
 import shutil
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -78,25 +79,55 @@ def write_tum(path: Path, stamps: npt.ArrayLike, poses: Sequence[FloatArray]) ->
     write_atomic(Path(path), ("\n".join(lines) + "\n").encode(), force=True)
 
 
-def read_tum(path: Path) -> tuple[FloatArray, list[FloatArray]]:
-    """Stamps (s) and 4x4 poses of a TUM file."""
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")  # a decimal number, as TUM files write them
+UNIT_TOLERANCE = 0.01  # a quaternion's norm may differ from 1 by this (rounded digits); more is not a rotation
 
+
+def read_tum(path: Path) -> tuple[FloatArray, list[FloatArray]]:
+    """Stamps (s) and 4x4 poses of a TUM file: a line ``t x y z qx qy qz qw`` a pose, finite decimal numbers,
+    stamps that increase, unit quaternions; blank lines and text after ``#`` are skipped. Anything else is one
+    :class:`InputError` naming the line."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"ground-truth file not found: {path}")
+    raw = path.read_bytes()
     try:
-        data = np.loadtxt(path, comments="#", ndmin=2)
-    except ValueError as exc:
-        raise InputError(f"{path}: expected TUM lines 't x y z qx qy qz qw': {str(exc).splitlines()[0]}") from None
-    if data.shape[1] != 8 or len(data) == 0:
-        raise InputError(f"{path}: expected TUM lines with 8 numbers, got {data.shape[1] if data.size else 0}")
-    poses = []
-    for row in data:
-        m = np.eye(4)
-        m[:3, :3] = Rotation.from_quat(row[4:8]).as_matrix()
-        m[:3, 3] = row[1:4]
-        poses.append(m)
-    return data[:, 0], poses
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: expected TUM text (UTF-8), got byte 0x{raw[exc.start]:02x} at offset "
+                         f"{exc.start:,}, which is not UTF-8") from None  # fmt: skip
+    rows: list[list[float]] = []
+    previous = ""
+    for number, line in enumerate(text.split("\n"), start=1):
+        words = line.split("#", 1)[0].split()
+        if not words:
+            continue
+        where = f"{path}: line {number}"
+        if len(words) != 8:
+            raise InputError(f"{where}: expected 8 numbers 't x y z qx qy qz qw', got {len(words)}")
+        for word in words:
+            if not _NUMBER.fullmatch(word):
+                non_finite = word.lower().lstrip("+-") in ("nan", "inf", "infinity")
+                raise InputError(f"{where}: expected {'finite numbers' if non_finite else 'a number'}, "
+                                 f"got {word[:20]!r}")  # fmt: skip
+        row = [float(w) for w in words]
+        big = next((w for w, v in zip(words, row, strict=True) if not np.isfinite(v)), None)
+        if big is not None:
+            raise InputError(f"{where}: expected finite numbers, got {big[:20]!r}")
+        if rows and not row[0] > rows[-1][0]:
+            raise InputError(f"{where}: expected stamps that increase, got {words[0]} after {previous}")
+        norm = float(np.linalg.norm(row[4:8]))
+        if abs(norm - 1.0) > UNIT_TOLERANCE:
+            raise InputError(f"{where}: expected a unit quaternion (qx qy qz qw), got one of norm {norm:.3g}")
+        rows.append(row)
+        previous = words[0]
+    if not rows:
+        raise InputError(f"{path}: expected TUM lines 't x y z qx qy qz qw', got none")
+    data = np.array(rows, dtype=np.float64)
+    poses = np.tile(np.eye(4), (len(data), 1, 1))
+    poses[:, :3, :3] = Rotation.from_quat(data[:, 4:8]).as_matrix()
+    poses[:, :3, 3] = data[:, 1:4]
+    return data[:, 0], list(poses)
 
 
 def _typestore() -> Typestore:
