@@ -72,6 +72,19 @@ def test_unsupported_and_corrupt(tmp_path: Path, grey: np.ndarray) -> None:
         read_drawing(tmp_path / "cut.png")
 
 
+def test_truncated_jpeg_is_refused_and_quiet(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    # libjpeg decodes a cut JPEG (the missing rows grey) and only says so on the console: it must be refused.
+    noisy = (np.random.default_rng(3).random((300, 300)) * 255).astype(np.uint8)
+    assert cv2.imwrite(str(tmp_path / "whole.jpg"), noisy)
+    data = (tmp_path / "whole.jpg").read_bytes()
+    (tmp_path / "cut.jpg").write_bytes(data[: len(data) // 2])
+    assert read_drawing(tmp_path / "whole.jpg").shape == (300, 300)
+    with pytest.raises(InputError, match=r"truncated or corrupt.*Premature end of JPEG"):
+        read_drawing(tmp_path / "cut.jpg")
+    out, err = capfd.readouterr()
+    assert "JPEG" not in out + err  # the decoder's own line is in the error, not on the terminal
+
+
 def test_a_20000_px_square_drawing_builds(tmp_path: Path) -> None:
     side = 20_000
     img = np.full((side, side), 255, dtype=np.uint8)

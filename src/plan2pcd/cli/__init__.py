@@ -11,6 +11,7 @@ import logging
 import signal
 import sys
 import threading
+import warnings
 
 import typer
 from click.exceptions import NoArgsIsHelpError
@@ -31,7 +32,11 @@ def main(argv: list[str] | None = None) -> int:
         # SIGTERM ends a command as Ctrl-C does: its temporary outputs are removed on the way out.
         signal.signal(signal.SIGTERM, _terminated)
     try:
-        code = app(args=argv, prog_name="plan2pcd", standalone_mode=False)
+        with warnings.catch_warnings():
+            # Libraries' Python warnings (numpy's invalid-value and overflow ones among them) are not the user's
+            # business: every condition that matters is checked and said in one line by the library itself.
+            warnings.simplefilter("ignore")
+            code = app(args=argv, prog_name="plan2pcd", standalone_mode=False)
     except Plan2PcdError as exc:
         typer.echo(f"plan2pcd: error: {exc}", err=True)
         code = 1

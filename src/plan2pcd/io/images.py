@@ -13,6 +13,7 @@ import psutil
 from PIL import Image, UnidentifiedImageError
 
 from plan2pcd.errors import InputError
+from plan2pcd.io.console import native_output
 
 SUPPORTED_FORMATS = {"PNG": "PNG", "JPEG": "JPEG", "MPO": "JPEG", "TIFF": "TIFF", "BMP": "BMP", "PPM": "PGM/PPM"}
 EXIF_ORIENTATION = 0x0112
@@ -32,6 +33,7 @@ class DrawingInfo:
     width: int
     height: int
     mode: str
+    orientation: int = 1  # EXIF orientation (1-8), applied by read_drawing
 
 
 def probe(path: Path) -> DrawingInfo:
@@ -44,16 +46,31 @@ def probe(path: Path) -> DrawingInfo:
     try:
         with Image.open(path) as im:
             fmt, (w, h), mode = im.format or "?", im.size, im.mode
-            orientation = im.getexif().get(EXIF_ORIENTATION, 1) if fmt in ("JPEG", "MPO", "TIFF") else 1
+            orientation = _orientation(im) if fmt in SUPPORTED_FORMATS else 1
     except UnidentifiedImageError:
         raise InputError(f"{path}: not an image of a supported format (expected PNG, JPEG, TIFF, BMP or PGM)") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the image: {exc}") from None
+    except Exception as exc:  # Pillow's plugins raise several kinds (OSError, SyntaxError, struct.error ...)
+        raise InputError(f"{path}: cannot read the image: {_first_line(exc)}") from None
     if fmt not in SUPPORTED_FORMATS:
         raise InputError(f"{path}: {fmt} images are not supported (expected PNG, JPEG, TIFF, BMP or PGM)")
     if orientation in (5, 6, 7, 8):  # the image is shown turned by a quarter: width and height swap
         w, h = h, w
-    return DrawingInfo(path, SUPPORTED_FORMATS[fmt], int(w), int(h), mode)
+    return DrawingInfo(path, SUPPORTED_FORMATS[fmt], int(w), int(h), mode, orientation)
+
+
+def _orientation(im: Image.Image) -> int:
+    """The EXIF orientation (1-8); 1 when there is none, or when the EXIF block is unreadable or holds a value
+    outside the eight, as image viewers take it."""
+    try:
+        value = im.getexif().get(EXIF_ORIENTATION, 1)
+    except Exception:  # a corrupt EXIF block (Pillow raises several kinds) does not make the pixels unreadable
+        return 1
+    return value if isinstance(value, int) and 1 <= value <= 8 else 1
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def check_memory(info: DrawingInfo, colour: bool) -> None:
@@ -77,13 +94,16 @@ def read_drawing(path: Path, colour: bool = False) -> npt.NDArray[np.uint8]:
     check_memory(info, colour)
     has_alpha = info.mode in ("RGBA", "LA", "PA") or (info.mode == "P" and _palette_has_alpha(path))
     img: npt.NDArray[np.uint8] | None
+    # Decoded as stored (OpenCV turns some formats by their EXIF orientation, but not with IMREAD_UNCHANGED),
+    # then turned here by the orientation probe read: one orientation for every format and mode.
     if has_alpha:
         img = _read_with_alpha(path, colour)
     else:
-        flags = cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE
-        img = cv2.imread(str(path), flags)
+        flags = (cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE) | cv2.IMREAD_IGNORE_ORIENTATION
+        img = _imread(path, flags)
     if img is None or img.size == 0:
         raise InputError(f"{path}: the {info.format} file is corrupt or truncated: its pixels could not be decoded")
+    img = _oriented(img, info.orientation)
     if (info.width, info.height) != (img.shape[1], img.shape[0]):
         raise InputError(
             f"{path}: decoded {img.shape[1]} x {img.shape[0]} px, the header says {info.width} x {info.height}"
@@ -91,16 +111,49 @@ def read_drawing(path: Path, colour: bool = False) -> npt.NDArray[np.uint8]:
     return np.ascontiguousarray(img, dtype=np.uint8)
 
 
+# What libjpeg and libpng print when they decode a damaged file and go on (returning made-up pixels).
+_DAMAGED = ("Premature end of JPEG", "Corrupt JPEG data", "JPEG datastream contains no image", "IDAT: CRC error",
+            "Read Error", "Not enough image data")  # fmt: skip
+
+
+def _imread(path: Path, flags: int) -> npt.NDArray[np.uint8] | None:
+    """OpenCV's decoding, or ``None`` where it fails: it returns ``None`` for most broken files, and raises
+    ``cv2.error`` for some (a header whose size is past its limits)."""
+    with native_output() as printed:  # libjpeg, libpng and OpenCV print their warnings on the console
+        try:
+            img = cv2.imread(str(path), flags)
+        except cv2.error:
+            img = None
+    damage = [line for line in printed.lines() if any(m in line for m in _DAMAGED)]
+    if damage and img is not None:  # libjpeg fills what is missing with grey and only says so on the console
+        raise InputError(f"{path}: the image is truncated or corrupt: the decoder says {damage[0]!r}")
+    return None if img is None else np.asarray(img)
+
+
+def _oriented(img: npt.NDArray[np.uint8], orientation: int) -> npt.NDArray[np.uint8]:
+    """The pixels as shown under an EXIF orientation (2-8 mirror or turn; 1 keeps them)."""
+    if orientation in (5, 6, 7, 8):
+        img = img.swapaxes(0, 1)  # 5: the transpose; 6, 7, 8 are it mirrored
+    if orientation in (2, 3, 6, 7):
+        img = img[:, ::-1]
+    if orientation in (3, 4, 7, 8):
+        img = img[::-1]
+    return img
+
+
 def _palette_has_alpha(path: Path) -> bool:
     with Image.open(path) as im:
         return "transparency" in im.info
 
 
-def _read_with_alpha(path: Path, colour: bool) -> npt.NDArray[np.uint8]:
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+def _read_with_alpha(path: Path, colour: bool) -> npt.NDArray[np.uint8] | None:
+    img = _imread(path, cv2.IMREAD_UNCHANGED)
     if img is None:
-        with Image.open(path) as im:
-            img = cv2.cvtColor(np.asarray(im.convert("RGBA")), cv2.COLOR_RGBA2BGRA)
+        try:
+            with Image.open(path) as im:
+                img = cv2.cvtColor(np.asarray(im.convert("RGBA")), cv2.COLOR_RGBA2BGRA)
+        except Exception:  # truncated or corrupt pixels (Pillow raises OSError, ValueError ...): said by the caller
+            return None
     if img.dtype != np.uint8:
         img = (img / 257).astype(np.uint8)
     if img.ndim == 2:

@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.io.console import native_output
 from plan2pcd.io.pcd import read_pcd
 from plan2pcd.modes import LengthUnit, UpAxis
 
@@ -123,7 +124,7 @@ def _read_open3d(path: Path, ext: str, spacing: float, seed: int) -> Scan:
     # Open3D reports what it skips on the console (in colour codes); its errors are turned into ours instead.
     quiet = o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error)
     if ext == ".obj" or _ply_faces(path) > 0:
-        with quiet:
+        with quiet, native_output(stdout=True):
             mesh = o3d.io.read_triangle_mesh(path)
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
         faces = np.asarray(mesh.triangles, dtype=np.int64)
@@ -132,7 +133,7 @@ def _read_open3d(path: Path, ext: str, spacing: float, seed: int) -> Scan:
             return Scan(pts, None, None, True)
         if ext == ".obj":
             raise InputError(f"{path}: the OBJ mesh has no faces (expected a triangle mesh)")
-    with quiet:  # a PLY of vertices only: what scanning apps export as a point cloud
+    with quiet, native_output(stdout=True):  # a PLY of vertices only: what scanning apps export as a point cloud
         cloud = o3d.io.read_point_cloud(path)
     pts = np.asarray(cloud.points, dtype=np.float64)
     if len(pts) == 0:
@@ -185,11 +186,13 @@ def _read_e57(path: Path) -> Scan:
     except ImportError:
         raise InputError("reading E57 scans needs pye57: pip install 'plan2pcd[e57]'") from None
     try:
-        e57 = pye57.E57(str(path))
-        parts = [e57.read_scan(i, ignore_missing_fields=True, colors=True, intensity=True, transform=True)
-                 for i in range(e57.scan_count)]  # fmt: skip
+        with native_output(stdout=True) as printed:  # libE57Format prints its errors on the console too
+            e57 = pye57.E57(str(path))
+            parts = [e57.read_scan(i, ignore_missing_fields=True, colors=True, intensity=True, transform=True)
+                     for i in range(e57.scan_count)]  # fmt: skip
     except Exception as exc:
-        raise InputError(f"{path}: cannot read the E57 data: {exc}") from None
+        said = printed.lines()
+        raise InputError(f"{path}: cannot read the E57 data: {said[-1] if said else exc}") from None
     pts = np.concatenate([np.stack([p["cartesianX"], p["cartesianY"], p["cartesianZ"]], axis=1) for p in parts])
     inten = (
         np.concatenate([p["intensity"] for p in parts]).astype(np.float32)

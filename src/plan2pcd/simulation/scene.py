@@ -17,6 +17,7 @@ from pydantic import AfterValidator, Field
 
 from plan2pcd.errors import InputError
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy
+from plan2pcd.io.console import native_output
 from plan2pcd.io.scans import _to_z_up
 from plan2pcd.modes import LengthUnit, UpAxis
 from plan2pcd.simulation.base import FloatArray, SimModel, load_model
@@ -190,7 +191,8 @@ def read_placed_mesh(m: PlacedMesh) -> tuple[FloatArray, npt.NDArray[np.int64]]:
     import open3d as o3d
 
 
-    mesh = o3d.io.read_triangle_mesh(m.path)
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error), native_output(stdout=True):
+        mesh = o3d.io.read_triangle_mesh(m.path)
     v = np.asarray(mesh.vertices, dtype=np.float64) * m.units.metres
     f = np.asarray(mesh.triangles, dtype=np.int64)
     if len(f) == 0:
