@@ -15,6 +15,7 @@ from plan2pcd.localization.matcher import NdtMatcher, _p_from_matrix
 from plan2pcd.localization.ndt import (
     CHUNK,
     PARALLEL_POINTS_PER_THREAD,
+    VoxelCentroids,
     available_cores,
     busy_cores,
     gauss_constants,
@@ -212,6 +213,21 @@ def test_voxel_filter_is_pcl_voxel_grid() -> None:
     pts = np.array([[0.1, 0.1, 0.1], [0.3, 0.3, 0.3], [1.5, 0.2, 0.2], [-0.5, 0.0, 0.0]])
     out = voxel_filter(pts, 1.0)
     np.testing.assert_allclose(out, [[-0.5, 0, 0], [0.2, 0.2, 0.2], [1.5, 0.2, 0.2]], atol=1e-7)
+
+
+def test_voxel_centroids_in_parts_are_the_voxel_filter_of_the_whole() -> None:
+    rng = np.random.default_rng(5)
+    pts = np.concatenate([rng.normal(size=(200_000, 3)) * [30, 20, 2], [[-1e3, 5e2, -3.0]]])
+    acc = VoxelCentroids(0.2)
+    for part in np.array_split(pts, 23):
+        acc.add(part)
+        acc._fold()  # fold each part: the merge of held voxels with new points is what is tested
+    np.testing.assert_array_equal(acc.centroids(), voxel_filter(pts, 0.2))
+    assert len(acc) == len(voxel_filter(pts, 0.2))
+    with pytest.raises(ParameterError, match="more than 2,097,152 voxels"):
+        far = VoxelCentroids(0.01)
+        far.add(np.array([[0.0, 0.0, 0.0], [1e5, 0.0, 0.0]]))
+        far.centroids()
 
 
 def test_parametrization_round_trip() -> None:

@@ -116,6 +116,71 @@ def voxel_filter(points: FloatArray, leaf: float) -> FloatArray:
     return out
 
 
+class VoxelCentroids:
+    """:func:`voxel_filter` of a cloud that arrives in parts (the scans of a drive): the same voxels, in the
+    same order, with centroids equal to within float rounding. It holds one sum per occupied voxel, not the
+    points, so its memory grows with the area covered, not with the number of points added."""
+
+    _BITS = 21  # bits of each packed voxel index: +-2^20 voxels an axis (210 km at 0.2 m)
+
+    def __init__(self, leaf: float) -> None:
+        if not leaf > 0:
+            raise ParameterError(f"leaf size must be positive, got {leaf}")
+        self.leaf = leaf
+        self._inv = np.float32(1.0 / leaf)
+        if not np.isfinite(self._inv):
+            raise ParameterError(f"a voxel size of {leaf:g} m is too small: expected at least 1e-30 m")
+        self._keys = np.empty(0, dtype=np.int64)
+        self._sums = np.empty((0, 3))
+        self._counts = np.empty(0, dtype=np.int64)
+        self._pending: list[FloatArray] = []
+        self._pending_points = 0
+
+    FOLD_POINTS = 1 << 18  # points held before they are folded into the sums (a fold needs ~120 bytes a point)
+
+    def add(self, points: FloatArray) -> None:
+        """Add points (``(N, 3)``). They are folded into the sums once more are held than ``FOLD_POINTS`` or
+        the voxels so far, whichever is more: the work stays proportional to the points added, and the memory
+        to the voxels."""
+        if len(points):
+            self._pending.append(np.asarray(points[:, :3], dtype=np.float32))
+            self._pending_points += len(points)
+        if self._pending_points >= max(self.FOLD_POINTS, len(self._keys)):
+            self._fold()
+
+    def _fold(self) -> None:
+        if not self._pending:
+            return
+        pts = np.concatenate(self._pending)
+        self._pending, self._pending_points = [], 0
+        ijk = np.floor(pts * self._inv).astype(np.int64)  # PCL's index: floor(p * (1 / leaf)) in float
+        half = 1 << (self._BITS - 1)
+        if ijk.size and (ijk.min() < -half or ijk.max() >= half):
+            raise ParameterError(f"points span more than {2 * half:,} voxels of {self.leaf:g} m an axis")
+        b = ijk + half
+        # z in the high bits, then y, then x: the packed order is PCL's voxel order (x fastest).
+        key = b[:, 0] | (b[:, 1] << self._BITS) | (b[:, 2] << (2 * self._BITS))
+        keys = np.concatenate([self._keys, key])
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        old = len(self._keys)
+        sums = np.zeros((len(uniq), 3))
+        sums[inverse[:old]] = self._sums  # the voxels held so far: one key each, so no index repeats
+        for k in range(3):
+            sums[:, k] += np.bincount(inverse[old:], weights=pts[:, k], minlength=len(uniq))
+        counts = np.bincount(inverse[old:], minlength=len(uniq))
+        counts[inverse[:old]] += self._counts
+        self._keys, self._sums, self._counts = uniq, sums, counts
+
+    def centroids(self) -> FloatArray:
+        """The centroid of each occupied voxel, in voxel order."""
+        self._fold()
+        return self._sums / self._counts[:, None]
+
+    def __len__(self) -> int:
+        self._fold()
+        return len(self._keys)
+
+
 @numba.njit(cache=True, inline="always")
 def _cell(x: float, inv: np.float32) -> int:
     # PCL's voxel index of a coordinate: floor(x * (1 / leaf)) in float. (np.floor: numba's math.floor took
