@@ -15,7 +15,7 @@ from plan2pcd.modes import LengthUnit, RecordingFormat, UpAxis
 from plan2pcd.sample import sample_path
 from plan2pcd.simulation.lidar import VLP16, Lidar
 from plan2pcd.simulation.raycast import Raycaster
-from plan2pcd.simulation.run import simulate
+from plan2pcd.simulation.run import simulate, simulate_scans
 from plan2pcd.simulation.scene import Box, PlacedMesh, Rect, Scene, Shelving, Stairway, Wall, load_scene
 from plan2pcd.simulation.trajectory import (
     PathTrajectory,
@@ -307,3 +307,31 @@ def test_an_interrupted_run_leaves_the_earlier_run_whole(tmp_path: Path, monkeyp
     after = {p.relative_to(tmp_path): p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
     assert after == before
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_simulate_streams_scans_memory_does_not_grow_with_the_drive(tmp_path: Path) -> None:
+    import tracemalloc
+
+    from plan2pcd.io.pcd import read_pcd
+    from plan2pcd.localization.ndt import voxel_filter
+
+    lidar = revised(VLP16, azimuth_step_deg=0.6)  # a third of the points: the test stays quick
+    peaks, reports = [], []
+    for dwell in (1.0, 6.0):  # more than 3 times as many scans
+        traj = Trajectory(test_points=TestPointsTrajectory(order=["A", "B"], dwell_s=dwell, speed_m_s=2.0))
+        calls: list[tuple[int, int]] = []
+        tracemalloc.start()
+        rep = simulate(ROOM, tmp_path / f"d{dwell}", trajectory=traj, lidar=lidar, fmt="pcd", seed=2,
+                       progress=lambda done, total, seen=calls: seen.append((done, total)))  # fmt: skip
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        reports.append(rep)
+        assert calls[-1] == (rep.scans, rep.scans) and len(calls) == rep.scans, calls[-3:]
+    assert reports[1].scans > 3 * reports[0].scans
+    assert peaks[1] < 1.3 * peaks[0], peaks  # all scans held: about 3.5 times the peak
+    # The LiDAR map, summed scan by scan, is the voxel filter of all the scans at their true poses.
+    held = simulate_scans(ROOM, lidar, traj, seed=2)  # the same drive, every scan in memory
+    every = np.concatenate([transform_points(T, s.astype(np.float64)) for T, s in zip(held.poses, held.scans,
+                                                                                       strict=True)])  # fmt: skip
+    assert reports[1].lidar_map is not None
+    np.testing.assert_allclose(read_pcd(reports[1].lidar_map).points, voxel_filter(every, 0.2), atol=1e-6)

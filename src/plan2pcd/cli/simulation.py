@@ -37,16 +37,23 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Seed of the range noise.")] = 0,
     lidar_map_voxel: Annotated[float, typer.Option(help="Voxel of the LiDAR map (0: no map).")] = 0.2,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Simulate LiDAR scans in a scene along a trajectory: a bag or PCD folder, ground truth and a LiDAR map."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
     from plan2pcd.simulation.lidar import load_lidar
     from plan2pcd.simulation.run import simulate as run
     from plan2pcd.simulation.trajectory import trajectory_from_options
 
     traj = trajectory_from_options(test_points, dwell, speed, trajectory)
-    rep = run(scene, out, trajectory=traj, lidar=load_lidar(lidar), fmt=fmt, seed=seed,
-              lidar_map_voxel_m=lidar_map_voxel or None, topic=topic, force=force)  # fmt: skip
+    with Progress(TextColumn("scans"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=progress_console(quiet), transient=True) as bar:  # fmt: skip
+        task = bar.add_task("scans", total=None)
+        rep = run(scene, out, trajectory=traj, lidar=load_lidar(lidar), fmt=fmt, seed=seed,
+                  lidar_map_voxel_m=lidar_map_voxel or None, topic=topic, force=force,
+                  progress=lambda done, total: bar.update(task, completed=done, total=total))  # fmt: skip
     if json_out:
         print_json(rep.to_dict())
         return

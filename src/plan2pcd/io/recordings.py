@@ -5,9 +5,10 @@ Bags are read and written with rosbags; no ROS installation is needed.
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
@@ -137,10 +138,12 @@ def _typestore() -> Typestore:
     return get_typestore(Stores.ROS2_HUMBLE)
 
 
-def write_bag(path: Path, stamps: npt.ArrayLike, scans: Sequence[npt.NDArray[np.floating[Any]]],
-              rings: Sequence[npt.NDArray[np.uint16]], topic: str = "/points_raw", frame_id: str = "velodyne",
-              force: bool = False) -> None:  # fmt: skip
-    """A ROS 2 bag (mcap) with one ``sensor_msgs/msg/PointCloud2`` (x y z intensity ring) per scan."""
+def write_bag(path: Path, stamps: npt.ArrayLike,
+              clouds: Iterable[tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.uint16]]],
+              topic: str = "/points_raw", frame_id: str = "velodyne", force: bool = False) -> None:  # fmt: skip
+    """A ROS 2 bag (mcap) with one ``sensor_msgs/msg/PointCloud2`` (x y z intensity ring) per scan; ``clouds``
+    gives each scan's points and rings, and may be a generator: each message is written as it comes. A
+    stamp without a scan, or a scan without a stamp, is a :class:`ValueError`."""
 
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys.stores.ros2_humble import builtin_interfaces__msg__Time as Time
@@ -166,7 +169,7 @@ def write_bag(path: Path, stamps: npt.ArrayLike, scans: Sequence[npt.NDArray[np.
     tmp = staging / path.name
     with Writer(tmp, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
         conn = writer.add_connection(topic, PointCloud2.__msgtype__, typestore=ts)
-        for t, pts, ring in zip(np.asarray(stamps, dtype=np.float64).tolist(), scans, rings, strict=True):
+        for t, (pts, ring) in zip(np.asarray(stamps, dtype=np.float64).tolist(), clouds, strict=True):
             ns = round(t * 1e9)
             arr = np.zeros(len(pts), dtype=dtype)
             arr["x"], arr["y"], arr["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
@@ -242,7 +245,7 @@ def _read_pcd_folder(path: Path) -> Iterator[tuple[float, FloatArray]]:
     files = sorted(path.glob("*.pcd"))
     stamps: FloatArray | None = None
     if (path / "stamps.txt").is_file():
-        stamps = np.loadtxt(path / "stamps.txt", ndmin=1)
+        stamps = _read_stamps(path / "stamps.txt")
     elif (path / "ground_truth.tum").is_file():
         stamps = read_tum(path / "ground_truth.tum")[0]
     if stamps is not None and len(stamps) != len(files):
@@ -251,10 +254,27 @@ def _read_pcd_folder(path: Path) -> Iterator[tuple[float, FloatArray]]:
         yield (float(stamps[k]) if stamps is not None else 0.1 * k), read_pcd(f).points
 
 
+def _read_stamps(path: Path) -> FloatArray:
+    """``stamps.txt`` of a PCD folder: one finite number (s) a line, increasing."""
+    try:
+        words = path.read_text(encoding="utf-8").split()
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: expected one stamp (s) a line as UTF-8 text, got bytes that are not") from None
+    stamps: list[float] = []
+    for k, word in enumerate(words, start=1):
+        value = float(word) if _NUMBER.fullmatch(word) else math.nan
+        if not math.isfinite(value):
+            raise InputError(f"{path}: stamp {k}: expected a finite number of seconds, got {word[:20]!r}")
+        if stamps and not value > stamps[-1]:
+            raise InputError(f"{path}: stamp {k}: expected stamps that increase, got {word} after {stamps[-1]!r}")
+        stamps.append(value)
+    return np.array(stamps, dtype=np.float64)
+
+
 def write_pcd_folder(
-    path: Path, stamps: npt.ArrayLike, scans: Sequence[npt.NDArray[np.floating[Any]]], force: bool = False
+    path: Path, stamps: npt.ArrayLike, scans: Iterable[npt.NDArray[np.floating[Any]]], force: bool = False
 ) -> None:
-    """One PCD file a scan (``000000.pcd`` ...) and ``stamps.txt``."""
+    """One PCD file a scan (``000000.pcd`` ...) and ``stamps.txt``; ``scans`` may be a generator."""
 
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
