@@ -99,3 +99,17 @@ def test_a_20000_px_square_drawing_builds(tmp_path: Path) -> None:
     assert np.abs(north[:, 1] - (side - 1010) * 0.005).max() < 0.06  # the north wall at y = 94.95 m
     assert xy[:, 0].min() == pytest.approx(1000 * 0.005 + 0.25, abs=0.3)
     assert len(xy) == pytest.approx((18000 + 17980) * 0.005 / 0.5, rel=0.1)
+
+
+def test_beyond_opencvs_pixel_limit_is_one_line(tmp_path: Path) -> None:
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    # A PNG header of 40,000 x 30,000 px (1.2e9 pixels) and no pixels: refused from the header, before decoding.
+    header = struct.pack(">IIBBBBB", 40_000, 30_000, 8, 0, 0, 0, 0)
+    (tmp_path / "huge.png").write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IEND", b""))
+    with pytest.raises(InputError, match=r"at most 1,073,741,824 pixels \(OpenCV's limit\), got 40000 x 30000"):
+        read_drawing(tmp_path / "huge.png")

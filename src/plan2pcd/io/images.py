@@ -73,8 +73,17 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+MAX_PIXELS = 1 << 30  # OpenCV's decoders refuse larger images (CV_IO_MAX_IMAGE_PIXELS)
+
+
 def check_memory(info: DrawingInfo, colour: bool) -> None:
-    """Refuse a drawing whose build would need more memory than the machine has available."""
+    """Refuse a drawing OpenCV cannot decode (more than ``MAX_PIXELS``), or whose build would need more memory
+    than the machine has available."""
+    if info.width * info.height > MAX_PIXELS:
+        raise InputError(
+            f"{info.path}: expected a drawing of at most {MAX_PIXELS:,} pixels (OpenCV's limit), got "
+            f"{info.width} x {info.height} = {info.width * info.height:,} (crop it, or scan it at a lower dpi)"
+        )
     per_px = BYTES_PER_PIXEL_COLOUR if colour else BYTES_PER_PIXEL_GREY
     need = info.width * info.height * per_px
     available = psutil.virtual_memory().available
@@ -173,7 +182,10 @@ def _read_with_alpha(path: Path, colour: bool) -> npt.NDArray[np.uint8] | None:
 def file_sha256(path: Path) -> str:
     """SHA-256 of a file's bytes, as hex."""
     h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
+    try:
+        with Path(path).open("rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError as exc:  # missing, a folder, unreadable: one line, not a crash
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
     return h.hexdigest()
