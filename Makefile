@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO   := out/demo
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint fuzz bench clean
 
 $(VENV)/.base: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,6 +30,10 @@ lint: $(VENV)/.test
 
 test: lint
 	$(BIN)/pytest -q
+
+# The fuzz targets of tests/fuzz at 10,000 cases per reader (make test runs them at a few hundred).
+fuzz: $(VENV)/.test
+	HYPOTHESIS_PROFILE=long $(BIN)/pytest tests/fuzz -q -p no:cacheprovider
 
 bench: $(VENV)/.test
 	$(BIN)/python benchmarks/bench_build.py

@@ -8,6 +8,7 @@ validator, so a changed value would keep its raw type (a string where an enum be
 
 from __future__ import annotations
 
+import re
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
@@ -29,7 +30,8 @@ def one_line(exc: ValidationError, prefix: str = "", skip: int = 0) -> str:
         if err["type"] not in ("extra_forbidden", "missing", "value_error") and "input" in err:
             msg = f"{msg}, got {_short(err['input'])}"
         parts.append(f"{loc}: {msg}" if loc else msg)
-    return prefix + "; ".join(parts)
+    # Keys and values of the input may hold line breaks (a YAML key in quotes): shown escaped, on one line.
+    return prefix + "; ".join(parts).replace("\r", "\\r").replace("\n", "\\n")
 
 
 def _short(value: Any) -> str:
@@ -73,3 +75,14 @@ def _plain(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
     return value
+
+
+_TOPIC = re.compile(r"/?[A-Za-z_~{][A-Za-z0-9_{}~]*(/[A-Za-z_{][A-Za-z0-9_{}]*)*")  # ROS 2 topic names
+
+
+def ros_topic(name: str) -> str:
+    """A ROS topic name (``/points_raw``: words of letters, digits and ``_`` between single slashes, none
+    starting with a digit), or a :class:`ParameterError`: a bag written with another name could not be played."""
+    if not _TOPIC.fullmatch(name):
+        raise ParameterError(f"expected a ROS topic name such as /points_raw, got {name!r}")
+    return name

@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
             warnings.simplefilter("ignore")
             code = app(args=argv, prog_name="plan2pcd", standalone_mode=False)
     except Plan2PcdError as exc:
-        typer.echo(f"plan2pcd: error: {exc}", err=True)
+        typer.echo(f"plan2pcd: error: {' '.join(str(exc).splitlines())}", err=True)  # one line, whatever came
         code = 1
     except typer.Abort:
         typer.echo("plan2pcd: aborted", err=True)
