@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from plan2pcd import build_map, load_recipe
-from plan2pcd.edits.region import check_polygon, inside, update_points
+from plan2pcd.edits.region import check_polygon, inside, parse_polygon, update_points
 from plan2pcd.errors import ParameterError
 from plan2pcd.io.pcd import read_pcd, write_pcd
 from plan2pcd.pipeline.edit import diff_maps, update_map
@@ -129,3 +129,25 @@ def test_update_and_diff_commands(site: Path, capsys: pytest.CaptureFixture[str]
     assert code == 1 and "three or more corners" in capsys.readouterr().err
     code = main(["update", str(site / "map.pcd"), "--region", region, "-o", str(site / "p.pcd")])
     assert code == 1 and "expected one of --remove, --drawing, --scan" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("corners", "message"),
+    [
+        ("0,0 4,0 4,4 2,0", "edges 1 and 4 run back along each other"),  # the last edge retraces the first
+        ("0,0 4,0 4,4 0,4 0,0 2,0", "edges 5 and 6 run back along each other"),  # round, then back along edge 1
+        ("0,0 4,0 4,4 0,4 0,2 4,2 0,2", "edges 5 and 6 run back along each other"),  # out and back across
+        ("0,0 4,0 4,4 0,4 2,4", "edges 3 and 4 run back along each other"),
+        ("0,0 4,0 4,2 2,0 0,4", "edges 1 and 3 touch or overlap"),  # a corner on another edge
+        ("0,0 0,0 4,4 4,0", "corners 1 and 2 are the same point"),
+        ("0,0 1,0 1,1 1,0", "no area"),
+    ],
+)
+def test_regions_that_meet_themselves_are_refused(corners: str, message: str) -> None:
+    with pytest.raises(ParameterError, match=message):
+        check_polygon(parse_polygon(corners))
+
+
+def test_a_closed_ring_is_a_polygon() -> None:
+    poly = check_polygon(parse_polygon("0,0 4,0 4,4 0,4 0,0"))
+    assert poly.tolist() == [[0, 0], [4, 0], [4, 4], [0, 4]]

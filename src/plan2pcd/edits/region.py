@@ -28,30 +28,75 @@ def parse_polygon(text: str) -> FloatArray:
     return np.array(pts, dtype=np.float64)
 
 
-def _segments_cross(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArray) -> bool:
-    def orient(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
-        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+def _orient(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
+    """Twice the signed area of the triangle a, b, c (positive when anticlockwise)."""
+    return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
 
-    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
-    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
-    return (d1 * d2 < 0) and (d3 * d4 < 0)
+
+def _on_segment(a: FloatArray, b: FloatArray, p: FloatArray, eps: float) -> bool:
+    """Whether ``p`` lies on the segment a-b (within ``eps``, an area-like tolerance)."""
+    if abs(_orient(a, b, p)) > eps:
+        return False
+    length = float(np.hypot(*(b - a)))
+    slack = eps / length if length > 0 else 0.0
+    return bool(np.all(p >= np.minimum(a, b) - slack) and np.all(p <= np.maximum(a, b) + slack))
+
+
+def _edges_meet(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArray, eps: float) -> str | None:
+    """``"cross"`` when the segments cross, ``"touch"`` when one ends on the other or they run along each
+    other, ``None`` when they have no point in common."""
+    d1, d2 = _orient(q1, q2, p1), _orient(q1, q2, p2)
+    d3, d4 = _orient(p1, p2, q1), _orient(p1, p2, q2)
+    if (d1 > eps > -eps > d2 or d2 > eps > -eps > d1) and (d3 > eps > -eps > d4 or d4 > eps > -eps > d3):
+        return "cross"  # each segment's ends lie strictly on either side of the other's line
+    if (_on_segment(q1, q2, p1, eps) or _on_segment(q1, q2, p2, eps) or _on_segment(p1, p2, q1, eps)
+            or _on_segment(p1, p2, q2, eps)):  # fmt: skip
+        return "touch"
+    return None
 
 
 def check_polygon(polygon: npt.ArrayLike) -> FloatArray:
-    """A simple polygon (no edge crosses another) with a non-zero area, or a :class:`ParameterError`."""
+    """A simple polygon with a non-zero area, or a :class:`ParameterError` naming what is wrong: corners that
+    repeat, no area, edges that cross, or an edge that touches or runs back along another (a polygon that
+    retraces its own edge). Neighbouring edges may only share their common corner. A last corner that repeats the
+    first (a closed ring) is dropped."""
     poly = np.asarray(polygon, dtype=np.float64).reshape(-1, 2)
-    if len(poly) < 3 or not np.isfinite(poly).all():
-        raise ParameterError(f"a region needs three or more finite corners, got {len(poly)}")
+    if len(poly) < 3:
+        raise ParameterError(f"a region needs three or more corners, got {len(poly)}")
+    if not np.isfinite(poly).all():
+        k = int(np.argmax(~np.isfinite(poly).all(axis=1)))
+        raise ParameterError(f"expected finite corners of the region, got corner {k + 1} at {poly[k].tolist()}")
+    if len(poly) > 3 and np.array_equal(poly[0], poly[-1]):
+        poly = poly[:-1]  # a closed ring: its last corner repeats the first
     n = len(poly)
+    scale = float(np.ptp(poly, axis=0).max())
+    eps = 1e-9 * scale * scale  # orientations are areas: the tolerance scales with the polygon's size squared
     for i in range(n):
-        for j in range(i + 1, n):
-            if j == i + 1 or (i == 0 and j == n - 1):
-                continue  # neighbouring edges share a corner
-            if _segments_cross(poly[i], poly[(i + 1) % n], poly[j], poly[(j + 1) % n]):
-                raise ParameterError(f"the region's edges {i + 1} and {j + 1} cross: expected a simple polygon")
+        if np.array_equal(poly[i], poly[(i + 1) % n]):
+            x, y = poly[i]
+            raise ParameterError(f"the region's corners {i + 1} and {(i + 1) % n + 1} are the same point "
+                                 f"({x:g}, {y:g}): expected distinct neighbouring corners")  # fmt: skip
+    edges = [(poly[i], poly[(i + 1) % n]) for i in range(n)]
+    others = [(i, j) for i in range(n) for j in range(i + 2, n) if not (i == 0 and j == n - 1)]  # not neighbours
+    meet = {(i, j): _edges_meet(*edges[i], *edges[j], eps) for i, j in others}
+    for (i, j), how in meet.items():
+        if how == "cross":
+            raise ParameterError(f"the region's edges {i + 1} and {j + 1} cross: expected a simple polygon")
     x, y = poly[:, 0], poly[:, 1]
-    if abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))) < 1e-12:
-        raise ParameterError("the region has no area")
+    if abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))) <= eps:
+        raise ParameterError("the region has no area (its corners lie on one line, or its edges retrace each other)")
+    for i in range(n):
+        # Neighbours share a corner; they are wrong only when one turns back along the other.
+        a, b = edges[i]
+        c = edges[(i + 1) % n][1]
+        if _on_segment(b, c, a, eps) or _on_segment(a, b, c, eps):
+            j = (i + 1) % n
+            raise ParameterError(f"the region's edges {min(i, j) + 1} and {max(i, j) + 1} run back along each "
+                                 "other: expected a simple polygon")  # fmt: skip
+    for (i, j), how in meet.items():
+        if how == "touch":
+            raise ParameterError(f"the region's edges {i + 1} and {j + 1} touch or overlap (the outline meets "
+                                 "itself): expected a simple polygon")  # fmt: skip
     return poly
 
 
