@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("open3d")
 
-from plan2pcd.errors import InputError, OutputError, ParameterError
+from plan2pcd.errors import InputError, OutputError, ParameterError, Plan2PcdError
 from plan2pcd.evaluation.rules import FailureRules
 from plan2pcd.evaluation.sequence import Evaluation, evaluate_maps, interpolate_poses
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy
@@ -108,13 +108,21 @@ def test_ground_truth_must_cover_the_scans(run: Run, tmp_path: Path) -> None:
         evaluate_maps([rep.lidar_map], rep.output, tmp_path / "o")
 
 
-def test_results_for_earlier_maps_are_kept(run: Run, tmp_path: Path) -> None:
+@pytest.mark.parametrize("second", ["missing", "corrupt", "empty"])
+def test_a_bad_later_map_stops_the_run_before_anything_is_written(run: Run, tmp_path: Path, second: str) -> None:
     rep = run["rep"]
     assert rep.lidar_map is not None
-    with pytest.raises(InputError, match="not found"):
-        evaluate_maps([rep.lidar_map, tmp_path / "missing.pcd"], rep.output, tmp_path / "o",
-                      ground_truth=rep.ground_truth, plots=False)  # fmt: skip
-    assert (tmp_path / "o" / "frames_lidar_map.csv").is_file() and (tmp_path / "o" / "summary.md").is_file()
+    raw = rep.lidar_map.read_bytes()
+    bad = tmp_path / f"{second}.pcd"
+    if second == "corrupt":
+        bad.write_bytes(raw[: len(raw) // 2])  # the header declares more points than the data holds
+    elif second == "empty":
+        from plan2pcd.io.pcd import write_pcd
+
+        write_pcd(bad, np.empty((0, 3)))
+    with pytest.raises(Plan2PcdError):
+        evaluate_maps([rep.lidar_map, bad], rep.output, tmp_path / "o", ground_truth=rep.ground_truth, plots=False)
+    assert not (tmp_path / "o").exists()
 
 
 def test_interpolate_poses() -> None:

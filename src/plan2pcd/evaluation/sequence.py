@@ -20,9 +20,10 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.evaluation.rules import FailureRules
+from plan2pcd.geometry.extent import check_extent
 from plan2pcd.geometry.transforms import parse_pose, pose_error, xyzrpy_from_matrix
 from plan2pcd.io.figures import pyplot, write_figure
-from plan2pcd.io.outputs import check_results_folder, write_atomic
+from plan2pcd.io.outputs import check_results_folder, make_folder, write_atomic
 from plan2pcd.io.pcd import read_pcd
 from plan2pcd.io.recordings import read_scans, read_tum
 from plan2pcd.localization.config import NdtConfig
@@ -196,28 +197,34 @@ def evaluate_maps(
     force: bool = False,
 ) -> Evaluation:
     """Localize every scan on each map and write per-frame CSV/JSON, ``summary.md``/``summary.json`` and plots
-    into ``out_dir``. A map that cannot be read stops the run with an error after the maps before it have been
-    written. A folder of earlier results is overwritten only with ``force``."""
+    into ``out_dir``. Every input is read and checked first (each map, the scans, the ground truth), so that a
+    bad one stops the run before anything is written; then each map's results are written as soon as it is
+    done. A folder of earlier results is overwritten only with ``force``."""
 
     if not maps:
         raise ParameterError("expected at least one --map")
-    check_results_folder(Path(out_dir), force)
+    labels = list(names) if names is not None else [Path(m).stem for m in maps]
+    if len(labels) != len(maps):
+        raise ParameterError(f"expected one name per map ({len(maps)}), got {len(labels)}")
+    if len(set(labels)) != len(labels):
+        raise ParameterError(f"map names must differ, got {', '.join(labels)}")
+    out_dir = Path(out_dir)
+    check_results_folder(out_dir, force)
     cfg = config or NdtConfig()
+    clouds = [read_pcd(Path(path)).points for path in maps]
+    for path, points in zip(maps, clouds, strict=True):
+        check_extent(points, str(path))
+    matchers = [NdtMatcher(points, cfg) for points in clouds]  # an empty or far-flung map is refused here
     stamps, raw, truth = load_sequence(Path(scans_path), topic, ground_truth)
     if T_map_sensor_init is None:
         if truth is None:
             raise ParameterError("expected an initial pose (--init x,y,yaw) or ground truth to start from")
         T_map_sensor_init = truth[0]
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    labels = list(names) if names is not None else [Path(m).stem for m in maps]
-    if len(set(labels)) != len(labels):
-        raise ParameterError(f"map names must differ, got {', '.join(labels)}")
+    prepared = [prepare_scan(s.astype(np.float64), cfg) for s in raw]  # the same for every map
+    make_folder(out_dir, parents=True)
     frames: dict[str, list[Frame]] = {}
     summary: list[dict[str, Any]] = []
-    prepared = [prepare_scan(s.astype(np.float64), cfg) for s in raw]  # the same for every map
-    for name, path in zip(labels, maps, strict=True):
-        matcher = NdtMatcher(read_pcd(Path(path)).points, cfg)
+    for name, matcher in zip(labels, matchers, strict=True):
         t0 = time.perf_counter()
         n = len(prepared)
         cb = (lambda k, name=name, n=n: progress(name, k + 1, n)) if progress is not None else None
@@ -227,7 +234,7 @@ def evaluate_maps(
         _write_frames(out_dir / f"frames_{name}", fr)
         _write_summary(out_dir, summary, cfg, rules)
     if plots:
-        plot_results(frames, out_dir, {n: read_pcd(Path(p)).points for n, p in zip(labels, maps, strict=True)})
+        plot_results(frames, out_dir, dict(zip(labels, clouds, strict=True)))
     return Evaluation(frames, summary, out_dir)
 
 
