@@ -43,3 +43,43 @@ def test_recommend_gap_on_the_drawing_model(tmp_path: Path) -> None:
     assert fine.error_m_median < 0.05 and fine.failures == 0
     assert coarse.error_m_median > 0.2 or coarse.failures > 0
     assert "| 0.2 (best) |" in rec.table()
+
+
+@pytest.mark.parametrize("existing", [False, True])
+def test_an_interrupted_experiment_leaves_nothing_partial(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, existing: bool
+) -> None:
+    import numpy as np
+
+    from plan2pcd.evaluation import experiment
+    from plan2pcd.geometry.transforms import matrix_from_xyzrpy
+    from plan2pcd.io.pcd import write_pcd
+    from plan2pcd.simulation.run import Simulation
+
+    rng = np.random.default_rng(0)
+    room = rng.uniform([0, 0, 0], [10, 8, 3], (3000, 3))
+    pose = matrix_from_xyzrpy(5, 4, 1, 0, 0, 0)
+    scan = (room - pose[:3, 3]).astype(np.float32)
+    sim = Simulation(np.array([0.0, 0.1]), [pose, pose], [scan, scan], [np.zeros(len(scan), np.uint16)] * 2)
+
+    def small_maps(out: Path, *args: object, **kwargs: object) -> dict[str, np.ndarray]:
+        write_pcd(out / "LiDARmap.pcd", room)  # a map of the Fig. 12 panels: plotted, and interrupted there
+        return {"LiDARmap": room}
+
+    def interrupted(*args: object, **kwargs: object) -> list[Path]:
+        raise RuntimeError("interrupted while plotting")
+
+    monkeypatch.setattr(experiment, "simulate_scans", lambda *args, **kwargs: sim)
+    monkeypatch.setattr(experiment, "build_maps", small_maps)
+    monkeypatch.setattr(experiment, "plot_results", interrupted)
+    out = tmp_path / "exp"
+    if existing:  # the results of an earlier run stay as they were
+        out.mkdir()
+        (out / "summary.md").write_text("earlier\n")
+    with pytest.raises(RuntimeError, match="interrupted"):
+        experiment.paper_experiment(out, repetitions=2, dwell_s=0.5, force=existing)
+    if existing:
+        assert sorted(p.name for p in out.iterdir()) == ["summary.md"]
+        assert (out / "summary.md").read_text() == "earlier\n"
+    else:
+        assert not out.exists()

@@ -25,7 +25,7 @@ from plan2pcd.errors import ParameterError
 from plan2pcd.evaluation.rules import FailureRules
 from plan2pcd.evaluation.sequence import Frame, localize_sequence, plot_results, summarize, summary_table
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy, transform_points
-from plan2pcd.io.outputs import check_results_folder, write_atomic
+from plan2pcd.io.outputs import check_results_folder, staged_outputs, write_atomic
 from plan2pcd.io.pcd import write_pcd
 from plan2pcd.localization.config import NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher, prepare_scan
@@ -144,18 +144,37 @@ def paper_experiment(
                              f"{speed_m_s} m/s")  # fmt: skip
     out = Path(out_dir)
     check_results_folder(out, force)
-    (out / "maps").mkdir(parents=True, exist_ok=True)
     cfg = config or NdtConfig()
     scene = load_scene(sample_path("factory_scene.yaml"))
     traj = Trajectory(test_points=TestPointsTrajectory(order=ORDER, dwell_s=dwell_s, speed_m_s=speed_m_s))
+    names = ["maps", *(f"summary_repetition{r + 1}.md" for r in range(repetitions)), "summary.md", "summary.json"]
+    names += [f"fig12_{panel}_{kind}.png" for panel in PANELS for kind in ("tp", "error")]
+    # Everything is written into a stage inside ``out`` and moved into place only when the whole run is done:
+    # an error or an interrupt leaves the folder as it was (and no folder at all when there was none).
+    with staged_outputs(out, names, force=True) as stage:
+        (stage / "maps").mkdir()
+        summary, per_rep = _run_experiment(stage, scene, traj, repetitions, seed, gaps, cfg, rules, progress)
+        doc = {"maps": summary, "repetitions": per_rep, "ndt": cfg.model_dump(mode="json"), "dwell_s": dwell_s,
+               "speed_m_s": speed_m_s, "seed": seed, "jitter_m": JITTER_M}  # fmt: skip
+        write_atomic(stage / "summary.json", json.dumps(doc, indent=2).encode(), force=True)
+    return PaperResult(summary, per_rep, out, time.perf_counter() - t_start)
+
+
+Summaries = list[dict[str, Any]]
+
+
+def _run_experiment(stage: Path, scene: Scene, traj: Trajectory, repetitions: int, seed: int,
+                    gaps: tuple[float, ...], cfg: NdtConfig, rules: FailureRules,
+                    progress: Callable[[str], None] | None) -> tuple[Summaries, list[Summaries]]:  # fmt: skip
+    """Simulate the runs, build the maps into ``stage / "maps"``, localize every run on every map, and write
+    the tables and panels into ``stage``; the summary over all repetitions and the summaries of each."""
     runs = []
     for r in range(repetitions):
         if progress is not None:
             progress(f"simulating repetition {r + 1}")
         runs.append(simulate_scans(scene, VLP16, traj, seed=seed + r))
-    maps = build_maps(
-        out / "maps", scene, lidar_map(runs[0], 0.2), progress=lambda n: progress and progress(f"map {n}")
-    )
+    maps = build_maps(stage / "maps", scene, lidar_map(runs[0], 0.2),
+                      progress=lambda n: progress and progress(f"map {n}"), gaps=gaps)  # fmt: skip
     per_rep: list[list[dict[str, Any]]] = []
     all_frames: dict[str, list[Frame]] = {name: [] for name in maps}
     first: dict[str, list[Frame]] = {}
@@ -173,18 +192,15 @@ def paper_experiment(
             if r == 0:
                 first[name] = fr
         per_rep.append(rep_summary)
-        write_atomic(out / f"summary_repetition{r + 1}.md", summary_table(rep_summary).encode(), force=True)
+        write_atomic(stage / f"summary_repetition{r + 1}.md", summary_table(rep_summary).encode(), force=True)
     summary = [summarize(fr, 1.0) | {"frames_per_s": float(np.mean([s["frames_per_s"] for rs in per_rep for s in rs
                                                                    if s["map"] == name]))}
                for name, fr in all_frames.items()]  # fmt: skip
     for s in summary:
         s["failed_repetitions"] = sum(1 for rs in per_rep for x in rs if x["map"] == s["map"] and x["failures"] > 0)
-    write_atomic(out / "summary.md", summary_table(summary).encode(), force=True)
-    doc = {"maps": summary, "repetitions": per_rep, "ndt": cfg.model_dump(mode="json"), "dwell_s": dwell_s,
-           "speed_m_s": speed_m_s, "seed": seed, "jitter_m": JITTER_M}  # fmt: skip
-    write_atomic(out / "summary.json", json.dumps(doc, indent=2).encode(), force=True)
+    write_atomic(stage / "summary.md", summary_table(summary).encode(), force=True)
     for panel, names in PANELS.items():
         shown = {n: first[n] for n in names if n in first}
         if shown:
-            plot_results(shown, out, None, prefix=f"fig12_{panel}_")
-    return PaperResult(summary, per_rep, out, time.perf_counter() - t_start)
+            plot_results(shown, stage, None, prefix=f"fig12_{panel}_")
+    return summary, per_rep
