@@ -7,7 +7,7 @@ from typing import Annotated
 
 import numpy as np
 import numpy.typing as npt
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from plan2pcd.simulation.base import FloatArray, SimModel, load_model
 
@@ -23,6 +23,20 @@ class Lidar(SimModel):
     max_range_m: Annotated[float, Field(gt=0)] = 100.0
     range_noise_m: Annotated[float, Field(ge=0)] = 0.03
     mount_height_m: float = 1.0
+
+    @model_validator(mode="after")
+    def _check(self) -> Lidar:
+        if not self.elevations_deg:
+            raise ValueError("elevations_deg: expected one elevation a ring, got none")
+        bad = [e for e in self.elevations_deg if not -90 <= e <= 90]
+        if bad:
+            raise ValueError(f"elevations_deg: expected angles of -90 to 90 degrees, got {bad[0]:g}")
+        if not self.min_range_m < self.max_range_m:
+            raise ValueError(f"expected min_range_m below max_range_m, got {self.min_range_m:g} m and "
+                             f"{self.max_range_m:g} m")  # fmt: skip
+        if self.azimuth_step_deg > 360:
+            raise ValueError(f"azimuth_step_deg: expected at most 360 degrees, got {self.azimuth_step_deg:g}")
+        return self
 
     def directions(self) -> tuple[FloatArray, npt.NDArray[np.uint16]]:
         """Unit ray directions in the sensor frame (x forward, z up) and the ring of each."""

@@ -16,6 +16,9 @@ from plan2pcd.geometry.transforms import matrix_from_xyzrpy
 from plan2pcd.simulation.base import FloatArray, SimModel, load_model
 from plan2pcd.simulation.lidar import Lidar
 from plan2pcd.simulation.scene import Scene
+from plan2pcd.validation import validated
+
+MAX_POSES = 1_000_000  # a day's drive at 10 Hz is 864,000 scans; more is a mistyped dwell or speed
 
 
 class TestPointsTrajectory(SimModel):
@@ -64,16 +67,35 @@ def trajectory_from_options(order: str | None, dwell_s: float, speed_m_s: float,
     if path is not None:
         return load_model(Trajectory, path, "trajectory")
     names = [n.strip() for n in str(order).split(",") if n.strip()]
-    return Trajectory(test_points=TestPointsTrajectory(order=names, dwell_s=dwell_s, speed_m_s=speed_m_s))
+    data = {"test_points": {"order": names, "dwell_s": dwell_s, "speed_m_s": speed_m_s}}
+    return validated(Trajectory, data, "invalid trajectory: ", skip=1)  # a NaN --dwell is an error line, not a crash
 
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def trajectory_poses(traj: Trajectory, scene: Scene, rate_hz: float) -> float:
+    """About how many poses :func:`sample_trajectory` makes (counted without making them)."""
+    if traj.test_points is not None:
+        tp = traj.test_points
+        pts = [scene.test_points[n] for n in tp.order if n in scene.test_points]
+        dwell = len(pts) * max(1.0, tp.dwell_s * rate_hz)
+        return dwell + sum(math.hypot(b[0] - a[0], b[1] - a[1]) / tp.speed_m_s * rate_hz
+                           for a, b in itertools.pairwise(pts))  # fmt: skip
+    assert traj.path is not None
+    return 1 + sum(math.hypot(b.x - a.x, b.y - a.y) / min(a.speed_m_s, b.speed_m_s) * rate_hz
+                   for a, b in itertools.pairwise(traj.path.via))  # fmt: skip
+
+
 def sample_trajectory(traj: Trajectory, scene: Scene, rate_hz: float) -> tuple[FloatArray, FloatArray]:
     """Times (s from 0) and planar poses (x, y, yaw in radians) of the robot at ``rate_hz``."""
     dt = 1.0 / rate_hz
+    poses = trajectory_poses(traj, scene, rate_hz)
+    if poses > MAX_POSES:
+        raise ParameterError(f"expected a trajectory of at most {MAX_POSES:,} scans, got one of about "
+                             f"{poses:,.0f} ({poses / rate_hz:,.0f} s at {rate_hz:g} Hz): check the dwell and the "
+                             "speeds")  # fmt: skip
     out: list[tuple[float, float, float]] = []
     if traj.test_points is not None:
         tp = traj.test_points
@@ -110,13 +132,14 @@ def sample_trajectory(traj: Trajectory, scene: Scene, rate_hz: float) -> tuple[F
 
 
 def check_clear(scene: Scene, times: FloatArray, planar: FloatArray, height_m: float, margin_m: float = 0.1) -> None:
-    """Refuse a trajectory whose sensor passes through a solid of the scene (a wall, a machine ...)."""
+    """Refuse a trajectory whose sensor passes through a solid of the scene (a wall, a machine ...): at a
+    sampled pose, or on the straight way between two consecutive poses (a fast drive past a thin wall samples
+    poses on both sides of it and none inside)."""
     solids = [(w.name or "a wall", w.rect_m, 0.0, w.height_m) for w in scene.walls]
     solids += [(b.name or "a box", b.rect_m, b.z0_m, b.z0_m + b.height_m) for b in scene.boxes]
+    solids = [s for s in solids if s[2] <= height_m <= s[3]]
     names = {tuple(v): k for k, v in scene.test_points.items()}
-    for name, (x0, y0, x1, y1), z0, z1 in solids:
-        if not z0 <= height_m <= z1:
-            continue
+    for name, (x0, y0, x1, y1), _, _ in solids:
         hit = ((planar[:, 0] > x0 - margin_m) & (planar[:, 0] < x1 + margin_m) & (planar[:, 1] > y0 - margin_m)
                & (planar[:, 1] < y1 + margin_m))  # fmt: skip
         if hit.any():
@@ -125,6 +148,37 @@ def check_clear(scene: Scene, times: FloatArray, planar: FloatArray, height_m: f
             tp = names.get((float(x), float(y), round(math.degrees(yaw), 9)))
             where = f"test point {tp}" if tp else f"the trajectory at t = {times[k]:.1f} s"
             raise ParameterError(f"{where} ({x:.2f}, {y:.2f}) is inside {name} ({x0:g}..{x1:g}, {y0:g}..{y1:g} m)")
+    if len(planar) < 2:
+        return
+    start, step = planar[:-1, :2], np.diff(planar[:, :2], axis=0)
+    for name, (x0, y0, x1, y1), _, _ in solids:
+        enter = segments_entering(start, step, (x0 - margin_m, y0 - margin_m, x1 + margin_m, y1 + margin_m))
+        if np.isfinite(enter).any():
+            k = int(np.argmax(np.isfinite(enter)))
+            x, y = start[k] + enter[k] * step[k]
+            raise ParameterError(
+                f"the trajectory between t = {times[k]:.1f} and {times[k + 1]:.1f} s runs through {name} "
+                f"({x0:g}..{x1:g}, {y0:g}..{y1:g} m), entering it at ({x:.2f}, {y:.2f}): expected a way clear of "
+                "walls and objects (a slower speed, or via points around it)"
+            )
+
+
+def segments_entering(start: FloatArray, step: FloatArray, rect: tuple[float, float, float, float]) -> FloatArray:
+    """For each segment ``start + t * step`` (t in 0..1), the first t at which it is inside the open rectangle
+    (x0, y0, x1, y1), or infinity when it never is (the slab test, all segments at once)."""
+    lo, hi = np.array(rect[:2]), np.array(rect[2:])
+    t_in = np.zeros(len(start))
+    t_out = np.ones(len(start))
+    for axis in (0, 1):
+        p, d = start[:, axis], step[:, axis]
+        moving = d != 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = (lo[axis] - p) / d, (hi[axis] - p) / d
+        near, far = np.where(moving, np.minimum(a, b), -np.inf), np.where(moving, np.maximum(a, b), np.inf)
+        still_outside = ~moving & ((p <= lo[axis]) | (p >= hi[axis]))  # parallel to this slab and out of it
+        t_in = np.maximum(t_in, near)
+        t_out = np.minimum(t_out, np.where(still_outside, -np.inf, far))
+    return np.where(t_in < t_out, t_in, np.inf)
 
 
 def sensor_poses(planar: FloatArray, lidar: Lidar) -> list[FloatArray]:
