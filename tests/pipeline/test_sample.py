@@ -54,3 +54,27 @@ def test_sample_map_matches_the_truth(tmp_path: Path, walls: str) -> None:
         assert not near.any(), door["name"]
     x, y = res.wall_points_xy.T
     assert x.min() >= 0 and y.min() >= 0 and x.max() <= 40 and y.max() <= 25
+
+
+@pytest.mark.parametrize("where", ["file", "inside a file", "under /proc"])
+def test_the_sample_refuses_a_folder_it_cannot_make(tmp_path: Path, where: str) -> None:
+    from plan2pcd.errors import OutputError
+
+    (tmp_path / "f.txt").write_text("a file\n")
+    folder = {"file": tmp_path / "f.txt", "inside a file": tmp_path / "f.txt" / "s",
+              "under /proc": Path("/proc/plan2pcd-sample")}[where]  # fmt: skip
+    with pytest.raises(OutputError, match=r"expected an output folder, got a file|cannot create folder"):
+        write_sample(folder)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]
+
+
+def test_a_failed_sample_leaves_no_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import plan2pcd.sample as sample
+
+    def full_disk(*args: object, **kwargs: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(sample, "write_files_atomic", full_disk)
+    with pytest.raises(OSError):
+        write_sample(tmp_path / "a" / "b")
+    assert not (tmp_path / "a").exists()

@@ -42,6 +42,33 @@ def check_results_folder(folder: Path, force: bool) -> None:
     parent = folder.parent if str(folder.parent) else Path(".")
     if not parent.is_dir():
         raise OutputError(f"cannot write {folder}: folder {parent} does not exist")
+    if not folder.exists() and not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write {folder}: folder {parent} is not writable")
+
+
+def make_folder(folder: Path, parents: bool = False) -> list[Path]:
+    """Create ``folder`` (and, with ``parents``, the folders above it) if missing; the folders created, the
+    deepest last. A file in the way or a folder that refuses it (``/proc``, a read-only disk) is one
+    :class:`OutputError`."""
+    folder = Path(folder)
+    missing = [folder, *folder.parents] if parents else [folder]
+    created = [p for p in reversed(missing) if not p.exists()]
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"expected an output folder, got a file: {folder}")
+    try:
+        folder.mkdir(parents=parents, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create folder {folder}: {exc.strerror or exc}") from None
+    for path in created:
+        os.chmod(path, 0o777 & ~_umask())
+    return created
+
+
+def remove_created(created: Sequence[Path]) -> None:
+    """Remove the folders :func:`make_folder` created, deepest first, where they are still empty."""
+    for path in reversed(created):
+        with contextlib.suppress(OSError):
+            path.rmdir()
 
 
 def write_atomic(path: Path, data: bytes, force: bool) -> None:
@@ -142,11 +169,12 @@ def staged_outputs(folder: str | Path, names: Sequence[str], force: bool) -> Ite
     parent = out.parent if str(out.parent) else Path(".")
     if not out.exists() and not parent.is_dir():
         raise OutputError(f"cannot write {out}: folder {parent} does not exist")
-    created = not out.exists()
-    out.mkdir(exist_ok=True)
-    if created:
-        os.chmod(out, 0o777 & ~_umask())
-    stage = Path(tempfile.mkdtemp(prefix=".plan2pcd-run-", dir=out))
+    created = make_folder(out)
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=".plan2pcd-run-", dir=out))
+    except OSError as exc:
+        remove_created(created)
+        raise OutputError(f"cannot write {out}: {exc.strerror or exc}") from None
     try:
         yield stage
         for name in names:
@@ -160,8 +188,7 @@ def staged_outputs(folder: str | Path, names: Sequence[str], force: bool) -> Ite
         shutil.rmtree(stage)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
-        if created and not any(out.iterdir()):
-            out.rmdir()
+        remove_created(created)
         raise
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from plan2pcd.io.outputs import check_writable, write_atomic
+from plan2pcd.io.outputs import check_writable, make_folder, remove_created, write_files_atomic
 
 FILES = ("factory.png", "factory_truth.yaml", "factory_recipe.yaml", "factory_scene.yaml")
 
@@ -28,11 +28,18 @@ def sample_truth() -> dict[str, Any]:
 
 
 def write_sample(folder: str | Path, force: bool = False) -> list[Path]:
-    """Copy the sample's files into ``folder`` (created if missing); existing files are kept unless ``force``."""
+    """Copy the sample's files into ``folder`` (created, with the folders above it, if missing); existing files
+    are kept unless ``force``. The files are written as one: all of them, or (on any error) none, and no folder
+    this call created is left behind."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     targets = [folder / n for n in FILES]
-    check_writable(targets, force)
-    for name, target in zip(FILES, targets, strict=True):
-        write_atomic(target, sample_path(name).read_bytes(), force)
+    if folder.is_dir():
+        check_writable(targets, force)
+    created = make_folder(folder, parents=True)
+    try:
+        write_files_atomic([(target, sample_path(name).read_bytes()) for name, target in zip(FILES, targets,
+                                                                                             strict=True)], force)
+    except BaseException:
+        remove_created(created)
+        raise
     return targets
