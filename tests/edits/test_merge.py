@@ -206,3 +206,11 @@ def test_merge_of_a_point_cloud_ply_onto_an_outline_map_ends_cleanly(
     else:  # refused with one line, nothing written
         assert code == 1 and err.startswith("plan2pcd: error: ") and err.count("\n") == 1
         assert not (tmp_path / "out.pcd").exists()
+
+
+def test_a_scan_placed_far_off_is_refused() -> None:
+    from plan2pcd.errors import InputError
+
+    room = np.random.default_rng(0).uniform(0, 10, (500, 3))
+    with pytest.raises(InputError, match="the scan placed in the map: expected coordinates within 1e\\+06 m"):
+        merge_points(room, room + np.array([1e12, 0.0, 0.0]), 0.2)

@@ -125,3 +125,11 @@ def test_outputs_are_regular_files_only(tmp_path: Path) -> None:
     assert Path("/dev/null").is_char_device() and fifo.is_fifo()
     with pytest.raises(OutputError, match="empty"):
         write_atomic(Path(""), b"x", force=True)
+
+
+def test_a_folder_or_a_device_is_not_a_pcd_file(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="expected a PCD file, got a folder"):
+        read_pcd(tmp_path)
+    with pytest.raises(InputError, match="not a regular file"):
+        read_pcd(Path("/dev/null"))
+

@@ -394,6 +394,15 @@ def test_a_map_point_far_away_is_refused_before_any_kernel(tmp_path: Path) -> No
     proc = subprocess.run([sys.executable, "-m", "plan2pcd", "match", str(tmp_path / "map.pcd"),
                            str(tmp_path / "scan.pcd")], capture_output=True, text=True, timeout=300)  # fmt: skip
     assert proc.returncode == 1, proc.stderr[-500:]
-    assert proc.stderr.count("\n") == 1 and "coordinate of 1e+19 m" in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "got one of 1e+19 m" in proc.stderr
     with pytest.raises(InputError, match="within 1e"):
         NdtMatcher(pts)
+
+
+def test_range_limits_that_keep_nothing_are_refused() -> None:
+    with pytest.raises(ParameterError, match="expected min_range_m below max_range_m, got 10 m and 5 m"):
+        NdtConfig.create(min_range_m=10.0, max_range_m=5.0)
+    from plan2pcd.localization.matcher import prepare_scan
+
+    with pytest.raises(ParameterError, match=r"expected scan points 0 to 0\.01 m from the sensor"):
+        prepare_scan(np.ones((10, 3)), NdtConfig(max_range_m=0.01))

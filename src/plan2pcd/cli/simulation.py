@@ -46,7 +46,9 @@ def simulate(
     from plan2pcd.simulation.lidar import load_lidar
     from plan2pcd.simulation.run import simulate as run
     from plan2pcd.simulation.trajectory import trajectory_from_options
+    from plan2pcd.validation import ros_topic
 
+    ros_topic(topic)
     traj = trajectory_from_options(test_points, dwell, speed, trajectory)
     with Progress(TextColumn("scans"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                   console=progress_console(quiet), transient=True) as bar:  # fmt: skip

@@ -12,6 +12,7 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from plan2pcd.drawing.extrude import interior_cells
+from plan2pcd.geometry.extent import check_extent
 from plan2pcd.localization.ndt import voxel_filter
 
 FloatArray = npt.NDArray[np.float64]
@@ -39,6 +40,7 @@ def merge_points(
     """Merge scan points (already in the map frame) into the map: voxel filter to the gap, drop scan points
     within ``keyframe_radius_m`` (default: the gap) of a map point, and with ``replace_footprint`` remove the
     map points whose (x, y) falls in the footprint of the object (the scan points above the floor)."""
+    check_extent(scan_map, "the scan placed in the map")  # a pose far off (given, not refined) is refused here
     radius = gap_m if keyframe_radius_m is None else keyframe_radius_m
     scan_f = voxel_filter(scan_map, gap_m)
     d, _ = cKDTree(map_points).query(scan_f, distance_upper_bound=radius)

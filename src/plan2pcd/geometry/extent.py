@@ -27,6 +27,6 @@ def check_extent(points: npt.ArrayLike, what: str) -> None:
     if max(-lo, hi) > MAX_COORDINATE_M:
         far = lo if -lo > hi else hi
         raise InputError(
-            f"{what} has a coordinate of {far:.3g} m: expected a map within {MAX_COORDINATE_M:.0e} m of its origin "
+            f"{what}: expected coordinates within {MAX_COORDINATE_M:.0e} m of the map origin, got one of {far:.3g} m "
             "(a corrupt file, or coordinates in another frame or unit)"
         )

@@ -74,8 +74,10 @@ def parse_at(text: str, z: float = 0.0) -> Matrix4:
         v = [float(p) for p in text.replace(",", " ").split()]
     except ValueError:
         v = []
-    if len(v) != 3 or not all(math.isfinite(a) for a in [*v, z]):
+    if len(v) != 3 or not all(math.isfinite(a) for a in v):
         raise ParameterError(f"expected a rough pose as x,y,yaw (metres, degrees), got {text!r}")
+    if not math.isfinite(z):
+        raise ParameterError(f"expected a finite height of the scan's origin (--z), got {z}")
     return pose_from_at(v[0], v[1], v[2], z)
 
 

@@ -232,6 +232,10 @@ def read_pcd(path: Path) -> PcdCloud:
     The header and the data must agree exactly (points, bytes, lines), and every coordinate must be finite:
     anything else is a broken file, refused with an :class:`InputError` rather than read in part."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"expected a PCD file, got a folder: {path}")
+    if path.exists() and not path.is_file():
+        raise InputError(f"expected a PCD file, got {path}, which is not a regular file (a device or a pipe)")
     if not path.is_file():
         raise InputError(f"PCD file not found: {path}")
     header, offset = _read_header(path)

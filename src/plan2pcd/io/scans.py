@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.errors import InputError, ParameterError
+from plan2pcd.geometry.extent import check_extent
 from plan2pcd.io.console import native_output
 from plan2pcd.io.pcd import read_pcd
 from plan2pcd.modes import LengthUnit, UpAxis
@@ -113,6 +114,7 @@ def read_scan(
             f"{path}: {int((~np.isfinite(pts).all(axis=1)).sum())} points have NaN or infinite coordinates"
         )
     pts = _to_z_up(np.ascontiguousarray(pts, dtype=np.float64) * unit.metres, up)
+    check_extent(pts, f"{path}: the scan")
     return Scan(pts, scan.colors, scan.intensity, scan.from_mesh)
 
 

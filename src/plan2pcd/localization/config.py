@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from plan2pcd.errors import ParameterError
 from plan2pcd.modes import NeighborSearch
@@ -36,6 +36,13 @@ class NdtConfig(BaseModel):
     # process may use (nor numba's thread pool). Results do not depend on it, to the bit.
     threads: Annotated[int, Field(ge=0)] = 0
 
+    @model_validator(mode="after")
+    def _ranges(self) -> NdtConfig:
+        if self.min_range_m is not None and self.max_range_m is not None and not self.min_range_m < self.max_range_m:
+            raise ValueError(f"expected min_range_m below max_range_m, got {self.min_range_m:g} m and "
+                             f"{self.max_range_m:g} m")  # fmt: skip
+        return self
+
     @classmethod
     def create(cls, **options: Any) -> NdtConfig:
         """Validated config; a bad value is a :class:`ParameterError` naming it."""
@@ -44,4 +51,6 @@ class NdtConfig(BaseModel):
         except ValidationError as exc:
             err = exc.errors()[0]
             loc = ".".join(str(p) for p in err["loc"])
+            if not loc:  # a rule about several settings at once
+                raise ParameterError(f"invalid NDT settings: {str(err['msg']).removeprefix('Value error, ')}") from None
             raise ParameterError(f"invalid NDT setting {loc}: {err['msg']}, got {err.get('input')!r}") from None

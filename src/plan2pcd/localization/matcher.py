@@ -106,9 +106,9 @@ def prepare_scan(scan_points: npt.ArrayLike, config: NdtConfig) -> FloatArray:
             keep &= r <= cfg.max_range_m
         pts = pts[keep]
         if len(pts) == 0:
-            raise ParameterError(
-                f"no scan point lies between the range limits {cfg.min_range_m} and {cfg.max_range_m} m"
-            )
+            lo, hi = cfg.min_range_m or 0.0, cfg.max_range_m
+            limits = f"{lo:g} to {hi:g} m" if hi is not None else f"beyond {lo:g} m"
+            raise ParameterError(f"expected scan points {limits} from the sensor (the range limits), got none")
     if cfg.leaf_m > 0:
         pts = voxel_filter(pts, cfg.leaf_m)
     return pts.astype(np.float32).astype(np.float64)

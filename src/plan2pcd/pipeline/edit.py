@@ -236,6 +236,7 @@ def update_map(
         check_region_overlaps(cloud.points, poly)
         if act is UpdateAction.DRAWING:
             assert drawing is not None
+            probe(Path(drawing))  # a missing or broken drawing is refused by name, before it is hashed
             step = UpdateStep(action=act, region_m=_corners(poly), drawing=Path(drawing).resolve(),
                               drawing_sha256=file_sha256(Path(drawing)))  # fmt: skip
         else:
