@@ -82,7 +82,7 @@ def test_flatten_light_evens_out_the_lamp_and_drops_show_through() -> None:
     scanned = np.where(truth, 0.2, np.where(ghost < 128, 0.85, 1.0)) * paper
     ok, jpeg = cv2.imencode(".jpg", scanned.astype(np.uint8), [cv2.IMWRITE_JPEG_QUALITY, 70])
     assert ok
-    grey = cv2.imdecode(jpeg, cv2.IMREAD_GRAYSCALE)
+    grey = np.asarray(cv2.imdecode(jpeg, cv2.IMREAD_GRAYSCALE), dtype=np.uint8)
     raw = binarize(grey) > 0
     flat = binarize(flatten_light(grey, 101)) > 0
     assert (raw & ~truth).mean() > 0.1  # Otsu alone takes the dim paper for ink

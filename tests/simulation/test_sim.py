@@ -320,9 +320,12 @@ def test_simulate_streams_scans_memory_does_not_grow_with_the_drive(tmp_path: Pa
     for dwell in (1.0, 6.0):  # more than 3 times as many scans
         traj = Trajectory(test_points=TestPointsTrajectory(order=["A", "B"], dwell_s=dwell, speed_m_s=2.0))
         calls: list[tuple[int, int]] = []
+
+        def seen(done: int, total: int, calls: list[tuple[int, int]] = calls) -> None:
+            calls.append((done, total))
+
         tracemalloc.start()
-        rep = simulate(ROOM, tmp_path / f"d{dwell}", trajectory=traj, lidar=lidar, fmt="pcd", seed=2,
-                       progress=lambda done, total, seen=calls: seen.append((done, total)))  # fmt: skip
+        rep = simulate(ROOM, tmp_path / f"d{dwell}", trajectory=traj, lidar=lidar, fmt="pcd", seed=2, progress=seen)
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
         reports.append(rep)
@@ -335,3 +338,71 @@ def test_simulate_streams_scans_memory_does_not_grow_with_the_drive(tmp_path: Pa
                                                                                        strict=True)])  # fmt: skip
     assert reports[1].lidar_map is not None
     np.testing.assert_allclose(read_pcd(reports[1].lidar_map).points, voxel_filter(every, 0.2), atol=1e-6)
+
+
+THIN = Scene(walls=[*ROOM.walls, Wall(rect_m=(4.0, 1.0, 4.02, 7.0), name="the thin wall")],
+             test_points={"W": (2.0, 4.0, 0.0), "E": (6.0, 4.0, 0.0)})  # fmt: skip
+
+
+@pytest.mark.parametrize("speed", [6.0, 8.0, 40.0])
+def test_a_drive_through_a_thin_wall_is_refused_at_any_speed(speed: float) -> None:
+    # At these speeds the poses sampled at 10 Hz fall on both sides of the 2 cm wall and none inside it.
+    via = [ViaPoint(x=2, y=4, speed_m_s=speed), ViaPoint(x=6, y=4, speed_m_s=speed)]
+    traj = Trajectory(path=PathTrajectory(via=via))
+    with pytest.raises(ParameterError, match=r"between t = .* runs through the thin wall .* entering it at \(3\.9"):
+        simulate_scans(THIN, Lidar(elevations_deg=[0.0], azimuth_step_deg=90.0), traj)
+    tp = Trajectory(test_points=TestPointsTrajectory(order=["W", "E"], dwell_s=0.1, speed_m_s=speed))
+    with pytest.raises(ParameterError, match="runs through the thin wall"):
+        simulate_scans(THIN, Lidar(elevations_deg=[0.0], azimuth_step_deg=90.0), tp)
+
+
+def test_a_drive_round_a_thin_wall_is_clear() -> None:
+    via = [ViaPoint(x=2, y=4, speed_m_s=8.0), ViaPoint(x=4.01, y=7.5, speed_m_s=8.0), ViaPoint(x=6, y=4, speed_m_s=8.0)]
+    lidar = Lidar(elevations_deg=[0.0], azimuth_step_deg=90.0)
+    sim = simulate_scans(THIN, lidar, Trajectory(path=PathTrajectory(via=via)))
+    assert len(sim.scans) > 5
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"min_range_m": 50.0, "max_range_m": 20.0}, "expected min_range_m below max_range_m, got 50 m and 20 m"),
+        ({"elevations_deg": []}, "expected one elevation a ring, got none"),
+        ({"elevations_deg": [0.0, 120.0]}, "expected angles of -90 to 90 degrees, got 120"),
+        ({"azimuth_step_deg": 720.0}, "expected at most 360 degrees"),
+    ],
+)
+def test_impossible_lidar_models_are_refused(tmp_path: Path, changes: dict[str, object], message: str) -> None:
+    import yaml
+
+    from plan2pcd.simulation.lidar import load_lidar
+
+    (tmp_path / "l.yaml").write_text(yaml.safe_dump(changes))
+    with pytest.raises(InputError, match=message):
+        load_lidar(tmp_path / "l.yaml")
+
+
+@pytest.mark.parametrize(
+    ("dwell", "speed", "message"),
+    [
+        (float("nan"), 0.5, "dwell_s: Input should be a finite number"),
+        (-1.0, 0.5, "dwell_s: Input should be greater than or equal to 0"),
+        (1.0, 0.0, "speed_m_s: Input should be greater than 0"),
+        (1e9, 0.5, "expected a trajectory of at most 1,000,000 scans"),
+    ],
+)
+def test_bad_dwell_and_speed_options_are_one_error(dwell: float, speed: float, message: str) -> None:
+    from plan2pcd.simulation.trajectory import trajectory_from_options
+
+    with pytest.raises(ParameterError, match=message):
+        traj = trajectory_from_options("A,B", dwell, speed, None)
+        sample_trajectory(traj, ROOM, 10.0)
+
+
+@pytest.mark.parametrize("topic", ["", "no spaces", "/a//b", "/1a", "/points/"])
+def test_a_topic_a_bag_cannot_hold_is_refused(topic: str) -> None:
+    from plan2pcd.validation import ros_topic
+
+    with pytest.raises(ParameterError, match="expected a ROS topic name"):
+        ros_topic(topic)
+    assert ros_topic("/points_raw") == "/points_raw"
