@@ -75,6 +75,9 @@ def write_fixture(d: Path) -> None:
     stamps = [100.0, 100.1, 100.2]
     write_pcd_folder(d / "scans", stamps, scans)
     (d / "scan.pcd").write_bytes(encode_pcd(scans[0]))
+    for name, text in (("scans_nan_stamps", "100.0\nnan\n100.2\n"), ("scans_same_stamps", "100.0\n100.1\n100.1\n")):
+        write_pcd_folder(d / name, stamps, scans)
+        (d / name / "stamps.txt").write_text(text)
     write_tum(d / "gt.tum", stamps, poses)
     gt_lines = (d / "gt.tum").read_text().splitlines()
     (d / "gt_nan.tum").write_text("\n".join([*gt_lines[:2], "100.1 nan 4.0 1.0 0 0 0 1", *gt_lines[3:]]) + "\n")
