@@ -84,3 +84,39 @@ class RecordingFormat(str, Enum):
 
     BAG = "bag"  # a ROS 2 bag (mcap)
     PCD = "pcd"  # a folder of PCD files with stamps.txt
+
+
+class InkMode(str, Enum):
+    """Which ink becomes wall."""
+
+    CLASSIFY = "classify"  # ink told apart by shape (walls, columns, doors, text, furniture...); walls kept
+    ALL = "all"  # every pixel of ink is wall
+
+
+class InkClass(str, Enum):
+    """What a piece of a drawing's ink shows, as told by :func:`plan2pcd.drawing.classify.classify_ink`."""
+
+    WALL = "wall"  # thick strokes, filled or hatched bands, double lines (filled between), thin lines joined to them
+    COLUMN = "column"  # a solid blob of about wall thickness standing alone: a pillar
+    DOOR = "door"  # a swing arc
+    TEXT = "text"  # letters and numbers: rows of small shapes, and specks
+    DIMENSION = "dimension"  # a straight thin line standing alone: dimension, grid and axis lines
+    DASHED = "dashed"  # a row of short dashes: hidden edges, boundaries, planned areas
+    FILL = "fill"  # a filled or hatched area wider than a wall: labels, zones, hatching inside rooms
+    FURNITURE = "furniture"  # every other shape: furniture, machines, fittings, symbols
+
+    @property
+    def code(self) -> int:
+        """The value of this class in a label image (0 is paper)."""
+        return _INK_CODES[self.value]
+
+
+_INK_CODES = {c.value: i for i, c in enumerate(InkClass, start=1)}
+WALL_CLASSES = (InkClass.WALL, InkClass.COLUMN)  # the classes a build keeps unless told otherwise
+
+
+class GazeboGeometry(str, Enum):
+    """Which shapes of a Gazebo model become the scene's triangles."""
+
+    VISUAL = "visual"  # what a camera (and a GPU LiDAR) sees: open shelves, thin posts
+    COLLISION = "collision"  # what the physics engine (and Gazebo's CPU ray sensor) uses: often boxes

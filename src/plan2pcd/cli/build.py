@@ -22,7 +22,7 @@ from plan2pcd.cli.options import (
     progress_console,
 )
 from plan2pcd.errors import ParameterError
-from plan2pcd.modes import Binarization, PcdEncoding, WallMode
+from plan2pcd.modes import Binarization, InkClass, InkMode, PcdEncoding, WallMode
 from plan2pcd.recipe.model import Extrusion, Preprocess, Sampling
 
 
@@ -136,6 +136,32 @@ def build(
     ] = None,
     crop: Annotated[
         str | None, typer.Option(help="X0,Y0,X1,Y1: use only this pixel region.", rich_help_panel=INK)
+    ] = None,
+    ink: Annotated[
+        InkMode | None,
+        typer.Option(
+            help=help_default(
+                Preprocess, "ink", "classify: only ink told apart as walls and columns is wall; all: every pixel."
+            ),
+            rich_help_panel=INK,
+        ),
+    ] = None,
+    max_wall_thickness: Annotated[
+        float | None,
+        typer.Option(
+            help=help_default(
+                Preprocess, "max_wall_thickness_m", "--ink classify: walls are at most this thick (metres)."
+            ),
+            rich_help_panel=INK,
+        ),
+    ] = None,
+    keep: Annotated[
+        list[InkClass] | None,
+        typer.Option(
+            help="--ink classify: keep this class of ink as wall too (door, text, dimension, dashed, fill, "
+            "furniture). Repeatable.",
+            rich_help_panel=INK,
+        ),
     ] = None,
     walls: Annotated[
         WallMode | None,
@@ -267,6 +293,9 @@ def build(
         "min_thickness_px": min_thickness,
         "ignore": [parse_rect(r, "--ignore") for r in ignore] if ignore else None,
         "crop": parse_rect(crop, "--crop") if crop else None,
+        "ink": ink,
+        "max_wall_thickness_m": max_wall_thickness,
+        "keep": keep,
         "walls": walls,
         "gap_m": gap,
         "spacing_tolerance": spacing_tolerance,

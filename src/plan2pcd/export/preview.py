@@ -15,12 +15,24 @@ from plan2pcd.errors import OutputError
 from plan2pcd.geometry.calibration import PixelToMap
 from plan2pcd.geometry.transforms import transform_points
 from plan2pcd.io.figures import figure_png, pyplot, write_figure
+from plan2pcd.modes import InkClass
 
 FloatArray = npt.NDArray[np.float64]
 MAX_SIDE_PX = 2400
 WALL_BGR = (40, 40, 230)  # red: pixels taken as wall
 POINT_BGR = (200, 120, 0)  # blue: 2D map points
 POSE_BGR = (40, 160, 40)  # green: the survey's LiDAR poses
+# --ink classify: a colour per class of ink (walls keep WALL_BGR)
+CLASS_BGR = {
+    InkClass.WALL: WALL_BGR,
+    InkClass.COLUMN: (150, 20, 150),  # purple
+    InkClass.DOOR: (0, 150, 255),  # orange
+    InkClass.TEXT: (200, 90, 60),  # steel blue
+    InkClass.DIMENSION: (40, 170, 40),  # green
+    InkClass.DASHED: (170, 170, 0),  # teal
+    InkClass.FILL: (120, 120, 120),  # grey
+    InkClass.FURNITURE: (0, 200, 230),  # yellow
+}
 
 
 def render_build_preview(
@@ -30,9 +42,11 @@ def render_build_preview(
     pixel_to_map: PixelToMap,
     crop_offset_px: tuple[int, int] = (0, 0),
     survey_poses_xy: FloatArray | None = None,
+    ink_labels: npt.NDArray[np.uint8] | None = None,
 ) -> npt.NDArray[np.uint8]:
     """A BGR picture: the drawing faded, wall pixels in red, the map's 2D points as blue dots, the survey's
-    LiDAR poses as green crosses. Pure."""
+    LiDAR poses as green crosses; with ``ink_labels`` (``InkClass`` codes, ``--ink classify``), the ink of
+    every other class in its colour of :data:`CLASS_BGR` beneath the walls. Pure."""
     grey = to_grey(image)
     wall = wall_mask if wall_mask is not None else np.zeros_like(grey)
     f = min(1.0, MAX_SIDE_PX / max(grey.shape))
@@ -43,6 +57,14 @@ def render_build_preview(
     mask = wall > 0
     faded = (160 + grey.astype(np.uint16) * 95 // 255).astype(np.uint8)
     canvas = cv2.cvtColor(faded, cv2.COLOR_GRAY2BGR)
+    if ink_labels is not None:
+        for cls, bgr in CLASS_BGR.items():
+            if cls is InkClass.WALL:
+                continue
+            of_class = cv2.compare(ink_labels, cls.code, cv2.CMP_EQ)
+            if f < 1.0:
+                of_class = cv2.resize(of_class, (canvas.shape[1], canvas.shape[0]), interpolation=cv2.INTER_AREA)
+            canvas[of_class > 0] = bgr
     canvas[mask] = WALL_BGR
     uv = pixel_to_map.inverse(wall_points_xy) - np.asarray(crop_offset_px, dtype=np.float64)
     px = np.floor(uv * f).astype(np.int64)
@@ -67,10 +89,11 @@ def build_preview_png(
     pixel_to_map: PixelToMap,
     crop_offset_px: tuple[int, int] = (0, 0),
     survey_poses_xy: FloatArray | None = None,
+    ink_labels: npt.NDArray[np.uint8] | None = None,
 ) -> bytes:
     """The build preview as PNG bytes."""
     ok, buf = cv2.imencode(".png", render_build_preview(image, wall_mask, wall_points_xy, pixel_to_map,
-                                                        crop_offset_px, survey_poses_xy))  # fmt: skip
+                                                        crop_offset_px, survey_poses_xy, ink_labels))  # fmt: skip
     if not ok:  # pragma: no cover - OpenCV failure
         raise OutputError("cannot encode the preview")
     return bytes(buf.tobytes())

@@ -31,7 +31,7 @@ from plan2pcd.validation import revised
 log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 
-STEPS = ("read", "walls", "sample", "extrude", "merge", "write")
+STEPS = ("read", "walls", "classify", "sample", "extrude", "merge", "write")
 
 
 @dataclass(frozen=True)
@@ -167,8 +167,9 @@ def build_map(
                 files += [(out_path, data), (rpath, recipe_yaml(saved_recipe, report.to_dict(), rpath).encode())]
                 result.map_path, result.recipe_path = out_path, rpath
             if preview_path is not None:
+                labels = drawn.ink_classes.labels if drawn.ink_classes is not None else None
                 png = build_preview_png(drawn.image, result.wall_mask, result.wall_points_xy, result.pixel_to_map,
-                                        result.crop_offset_px, result.survey_poses_xy)  # fmt: skip
+                                        result.crop_offset_px, result.survey_poses_xy, labels)  # fmt: skip
                 files.append((preview_path, png))
                 result.preview_path = preview_path
             write_files_atomic(files, force)

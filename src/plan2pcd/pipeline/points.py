@@ -14,17 +14,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
+from plan2pcd.drawing.classify import InkClasses, classify_ink
 from plan2pcd.drawing.cleanup import check_wall_fraction, outline, wall_mask
 from plan2pcd.drawing.extrude import extrude, interior_cells, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
 from plan2pcd.drawing.survey import survey_points
-from plan2pcd.errors import InputError
+from plan2pcd.errors import DrawingError, InputError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
 from plan2pcd.io.images import DrawingInfo, file_sha256, probe, read_drawing
-from plan2pcd.modes import WallMode
+from plan2pcd.modes import WALL_CLASSES, InkMode, WallMode
 from plan2pcd.recipe.files import drawing_frame
 from plan2pcd.recipe.model import BuildRecipe
 
@@ -48,6 +50,7 @@ class DrawingPoints:
     wall_pixels: int
     figures: dict[str, Any] = field(default_factory=dict)
     survey_poses_xy: FloatArray = field(default_factory=lambda: np.empty((0, 2)))  # --walls survey: LiDAR poses
+    ink_classes: InkClasses | None = None  # --ink classify: the class of every ink pixel
 
 
 class StepTimer:
@@ -78,6 +81,7 @@ class DrawingWalls:
     crop_px: tuple[int, int, int, int]
     info: DrawingInfo
     drawing_sha256: str
+    ink_classes: InkClasses | None = None  # --ink classify: the class of every ink pixel
 
 
 def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingWalls:
@@ -95,10 +99,24 @@ def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawing
         to_map, scale, crop = drawing_frame(recipe, info.width, info.height)
         x0, y0, x1, y1 = crop
         image = read_drawing(drawing, colour=recipe.preprocess.wall_color is not None)[y0:y1, x0:x1]
+    pre = recipe.preprocess
     with step("walls"):
-        mask = wall_mask(image, recipe.preprocess, offset=(x0, y0))
+        mask = wall_mask(image, pre, offset=(x0, y0))
         wall_pixels = check_wall_fraction(mask)
-    return DrawingWalls(image, mask, wall_pixels, to_map, scale, crop, info, digest)
+    classes = None
+    if pre.ink is InkMode.CLASSIFY:
+        with step("classify"):
+            classes = classify_ink(mask, scale.metres_per_pixel, pre.max_wall_thickness_m)
+            mask = classes.mask([*WALL_CLASSES, *pre.keep])
+            wall_pixels = int(cv2.countNonZero(mask))
+            if wall_pixels == 0:
+                found = ", ".join(f"{c.value} {n:,} px" for c, n in classes.counts.items()) or "none"
+                raise DrawingError(
+                    f"--ink classify found no walls or columns in the ink (classes found: {found}): expected "
+                    "walls drawn as thick strokes, filled or hatched bands, or double lines; keep a class with "
+                    "--keep CLASS, or take every pixel of ink with --ink all"
+                )
+    return DrawingWalls(image, mask, wall_pixels, to_map, scale, crop, info, digest, classes)
 
 
 def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingPoints:
@@ -144,8 +162,11 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             "z_levels": len(levels),
             "floor_points": len(floor_xy),
         }
+    if walls.ink_classes is not None:
+        figures["ink_classes_px"] = walls.ink_classes.counts_by_name()
+        figures["ink_paired_fill_px"] = walls.ink_classes.paired_fill_px
     return DrawingPoints(points, wall_xy, to_map, scale, mask, walls.crop_px, walls.info, walls.drawing_sha256,
-                         walls.image, walls.wall_pixels, figures, survey_poses_xy)  # fmt: skip
+                         walls.image, walls.wall_pixels, figures, survey_poses_xy, walls.ink_classes)  # fmt: skip
 
 
 def _floor_points(samples: CellSamples, recipe: BuildRecipe, offset: FloatArray, to_map: PixelToMap) -> FloatArray:

@@ -9,7 +9,17 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.io.yamlfile import read_yaml
-from plan2pcd.modes import Binarization, LengthUnit, PcdEncoding, UpAxis, UpdateAction, WallMode
+from plan2pcd.modes import (
+    WALL_CLASSES,
+    Binarization,
+    InkClass,
+    InkMode,
+    LengthUnit,
+    PcdEncoding,
+    UpAxis,
+    UpdateAction,
+    WallMode,
+)
 from plan2pcd.validation import revised, validated
 
 RECIPE_VERSION = 1
@@ -46,9 +56,18 @@ class Preprocess(_Section):
     min_thickness_px: Annotated[int, Field(ge=0)] = 0
     ignore: list[Rect] = []
     crop: Rect | None = None
+    ink: InkMode = InkMode.ALL  # classify: only the ink told apart as walls (and columns) is wall
+    max_wall_thickness_m: Annotated[float, Field(gt=0, le=100.0)] = 0.6  # ... double lines up to this apart
+    keep: list[InkClass] = []  # ... classes kept as wall besides walls and columns
 
     @model_validator(mode="after")
     def _check(self) -> Preprocess:
+        if self.keep and self.ink is not InkMode.CLASSIFY:
+            raise ValueError(f"keep ({', '.join(c.value for c in self.keep)}) goes with ink: classify, not ink: "
+                             f"{self.ink.value}")  # fmt: skip
+        if any(c in WALL_CLASSES for c in self.keep):
+            raise ValueError(f"walls and columns are always kept; keep takes the other classes, got "
+                             f"{', '.join(c.value for c in self.keep)}")  # fmt: skip
         if self.binarization is Binarization.FIXED and self.threshold is None:
             raise ValueError("fixed binarization needs a threshold (0-255)")
         if self.threshold is not None and self.binarization is Binarization.OTSU:

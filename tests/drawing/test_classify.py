@@ -1,0 +1,166 @@
+"""Ink classes on a synthetic drawing: each kind of ink is drawn where it is known, and must land in its class."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+import pytest
+
+from plan2pcd.drawing.classify import InkClasses, InkClassParams, classify_ink
+from plan2pcd.errors import ParameterError
+from plan2pcd.modes import InkClass
+
+MPP = 0.02  # metres per pixel: 1:100 at 127 dpi
+Mask = npt.NDArray[np.uint8]
+
+
+def px(m: float) -> int:
+    return round(m / MPP)
+
+
+def _double_line(img: Mask, a: tuple[float, float], b: tuple[float, float], thickness_m: float) -> None:
+    """A wall from a to b (metres, pixel frame) drawn as two 1 px lines ``thickness_m`` apart."""
+    ax, ay = a
+    bx, by = b
+    length = math.hypot(bx - ax, by - ay)
+    nx, ny = -(by - ay) / length * thickness_m / 2, (bx - ax) / length * thickness_m / 2
+    for s in (-1, 1):
+        p0 = (px(ax + s * nx), px(ay + s * ny))
+        p1 = (px(bx + s * nx), px(by + s * ny))
+        cv2.line(img, p0, p1, 1, 1, cv2.LINE_8)
+
+
+def _drawing() -> tuple[Mask, dict[str, Mask]]:
+    """A 32 x 22 m sheet: a room of double-line walls, and one of each other kind of ink; the mask of each."""
+    h, w = px(22), px(32)
+    parts: dict[str, Mask] = {}
+
+    def part(name: str) -> Mask:
+        parts[name] = np.zeros((h, w), np.uint8)
+        return parts[name]
+
+    room = part("walls_020")  # a 12 x 9 m room, walls 0.2 m thick, a door opening of 1 m in its bottom wall
+    _double_line(room, (2, 2), (14, 2), 0.2)
+    _double_line(room, (14, 2), (14, 11), 0.2)
+    _double_line(room, (14, 11), (9, 11), 0.2)
+    _double_line(room, (8, 11), (2, 11), 0.2)
+    _double_line(room, (2, 11), (2, 2), 0.2)
+    thick = part("walls_040")  # a second room beside it, walls 0.4 m thick
+    _double_line(thick, (17, 2), (29, 2), 0.4)
+    _double_line(thick, (29, 2), (29, 10), 0.4)
+    _double_line(thick, (29, 10), (17, 10), 0.4)
+    _double_line(thick, (17, 10), (17, 2), 0.4)
+    angled = part("wall_angled")  # a free wall at 30 degrees, 0.25 m thick
+    _double_line(angled, (18, 13), (18 + 6 * math.cos(math.radians(30)), 13 + 6 * math.sin(math.radians(30))), 0.25)
+    door = part("door")  # a 0.9 m leaf and its swing arc, hinged at the end of the opening
+    cv2.line(door, (px(8), px(11.2)), (px(8), px(12.1)), 1, 1)
+    cv2.ellipse(door, (px(8), px(11.2)), (px(0.9), px(0.9)), 0, 0, 90, 1, 1)
+    dim = part("dimension")  # a 12 m dimension line under the room with 45 degree ticks, its number above it
+    y = px(0.8)
+    cv2.line(dim, (px(2), y), (px(14), y), 1, 1)
+    for x in (px(2), px(14)):
+        cv2.line(dim, (x - px(0.15), y + px(0.15)), (x + px(0.15), y - px(0.15)), 1, 1)
+        cv2.line(dim, (x, y - px(0.2)), (x, y + px(0.2)), 1, 1)
+    number = part("number")
+    cv2.putText(number, "12.00", (px(7.2), px(0.6)), cv2.FONT_HERSHEY_SIMPLEX, 0.8, 1, 1)
+    text = part("text")  # a room name inside the room
+    cv2.putText(text, "STORE ROOM", (px(5), px(6)), cv2.FONT_HERSHEY_SIMPLEX, 0.9, 1, 1)
+    dashed = part("dashed")  # a hidden edge: 0.3 m dashes 0.15 m apart over 8 m
+    for x0 in np.arange(3.0, 11.0, 0.45):
+        cv2.line(dashed, (px(x0), px(16)), (px(x0 + 0.3), px(16)), 1, 1)
+    pillar = part("column")  # a free-standing 0.4 m pillar, filled
+    pillar[px(8) : px(8.4), px(11) : px(11.4)] = 1
+    table = part("furniture")  # a 0.8 x 0.5 m table outline in the room
+    cv2.rectangle(table, (px(4), px(8)), (px(4.8), px(8.5)), 1, 1)
+    ink = np.zeros((h, w), np.uint8)
+    for m in parts.values():
+        ink |= m
+    return ink, parts
+
+
+@pytest.fixture(scope="module")
+def classified() -> tuple[InkClasses, dict[str, Mask]]:
+    ink, parts = _drawing()
+    return classify_ink(ink, MPP), parts
+
+
+def _share(res: InkClasses, part: Mask, cls: InkClass) -> float:
+    on = part > 0
+    return float((res.labels[on] == cls.code).mean())
+
+
+@pytest.mark.parametrize(
+    ("name", "cls", "least"),
+    [
+        ("walls_020", InkClass.WALL, 0.95),
+        ("walls_040", InkClass.WALL, 0.95),
+        ("wall_angled", InkClass.WALL, 0.9),
+        ("door", InkClass.DOOR, 0.6),
+        ("dimension", InkClass.DIMENSION, 0.9),
+        ("number", InkClass.TEXT, 0.9),
+        ("text", InkClass.TEXT, 0.9),
+        ("dashed", InkClass.DASHED, 0.9),
+        ("column", InkClass.COLUMN, 0.95),
+        ("furniture", InkClass.FURNITURE, 0.95),
+    ],
+)
+def test_each_kind_of_ink_lands_in_its_class(
+    classified: tuple[InkClasses, dict[str, Mask]], name: str, cls: InkClass, least: float
+) -> None:
+    res, parts = classified
+    assert _share(res, parts[name], cls) >= least, {c.value: _share(res, parts[name], c) for c in InkClass}
+
+
+@pytest.mark.parametrize("name", ["dimension", "number", "text", "dashed", "furniture", "door"])
+def test_annotation_and_furniture_never_become_walls(classified: tuple[InkClasses, dict[str, Mask]],
+                                                     name: str) -> None:  # fmt: skip
+    res, parts = classified
+    assert _share(res, parts[name], InkClass.WALL) == 0.0
+
+
+def test_double_lines_are_filled_between_and_counted(classified: tuple[InkClasses, dict[str, Mask]]) -> None:
+    res, _ = classified
+    # The paper inside the 0.2 m wall's two lines is wall; the room's inside is not.
+    assert res.labels[px(2), px(6)] == InkClass.WALL.code
+    assert res.labels[px(6.5), px(8)] == 0
+    assert res.paired_fill_px > 0
+    counts = res.counts_by_name()
+    assert set(counts) == {c.value for c in InkClass}
+    assert counts["wall"] == int((res.labels == InkClass.WALL.code).sum())
+    walls = res.mask()
+    assert walls.dtype == np.uint8 and set(np.unique(walls)) <= {0, 1}
+    np.testing.assert_array_equal(walls, np.isin(res.labels, [1, 2]).astype(np.uint8))
+
+
+def test_every_ink_pixel_gets_a_class_and_paper_stays_paper_outside_walls() -> None:
+    ink, _ = _drawing()
+    res = classify_ink(ink, MPP)
+    assert (res.labels[ink > 0] > 0).all()
+    outside = (ink == 0) & (res.labels > 0)
+    assert (res.labels[outside] == InkClass.WALL.code).all()  # only the fill between double lines
+
+
+@pytest.mark.parametrize("factor", [1, 3])
+def test_finer_drawings_give_the_same_classes(factor: int) -> None:
+    """The same sheet scanned three times finer is judged at the same work resolution."""
+    ink, parts = _drawing()
+    fine = cv2.resize(ink, None, fx=factor, fy=factor, interpolation=cv2.INTER_NEAREST)
+    res = classify_ink(fine, MPP / factor)
+    wall = cv2.resize(parts["walls_020"], None, fx=factor, fy=factor, interpolation=cv2.INTER_NEAREST)
+    dim = cv2.resize(parts["dimension"], None, fx=factor, fy=factor, interpolation=cv2.INTER_NEAREST)
+    assert _share(res, wall, InkClass.WALL) >= 0.9
+    assert _share(res, dim, InkClass.WALL) == 0.0
+
+
+def test_empty_ink_and_bad_parameters() -> None:
+    res = classify_ink(np.zeros((40, 50), np.uint8), MPP)
+    assert res.counts == {} and not res.labels.any()
+    with pytest.raises(ParameterError, match="uint8 ink mask"):
+        classify_ink(np.zeros((4, 4), np.float32), MPP)  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="metres per pixel"):
+        classify_ink(np.zeros((4, 4), np.uint8), 0.0)
+    with pytest.raises(ParameterError, match="max_wall_thickness_m"):
+        InkClassParams(max_wall_thickness_m=-1.0)
