@@ -9,7 +9,8 @@ default: Otsu binarization, no colour selection, no cleanup. The map's wall poin
 ``plan2pcd.evaluation.traced.wall_scores`` against the traced walls: precision (share of map points within the
 tolerance of a traced wall) and recall (share of traced wall length within the tolerance of a map point).
 
-Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|survey] [--json]``
+Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|survey] [--ink all|classify]
+[--json]`` (``--ink classify`` keeps only the ink told apart as walls and columns)
 (``--walls survey`` needs Open3D; ``--accept-partial`` builds the surveys that cover too little of the building
 instead of refusing them). Progress goes to stderr; the table (or JSON) to stdout.
 """
@@ -104,6 +105,8 @@ def run_one(name: str, tw: TracedWalls, walls: str, tolerance: float, extra: dic
         found_length_m=round(sc.found_length_m, 2),
         score_s=round(time.perf_counter() - t1, 2),
         wall_pixels=res.report.figures.get("wall_pixels"),
+        ink_classes_px=res.report.figures.get("ink_classes_px"),
+        classify_s=res.report.timings_s.get("classify"),
         survey_coverage=res.report.figures.get("survey_coverage"),
     )
     return row
@@ -135,6 +138,8 @@ def table(rows: list[dict[str, Any]]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--walls", choices=["fill", "outline", "survey"], default="fill", help="wall mode (default fill)")
+    ap.add_argument("--ink", choices=["all", "classify"], default="all",
+                    help="all: every pixel of ink is wall (the default); classify: only walls and columns")
     ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_M, help="metres (default 0.25)")
     ap.add_argument("--data", type=Path, default=DATA, help="the shared data folder (default ../shared/data)")
     ap.add_argument("--only", default=None, help="only drawings whose name contains this text")
@@ -149,9 +154,12 @@ def main() -> None:
         sys.exit(f"bench_real_drawings: no data at {args.data}")
     if args.accept_partial and args.walls != "survey":
         sys.exit("bench_real_drawings: --accept-partial goes with --walls survey")
-    extra = {"survey_accept_partial": True} if args.accept_partial else {}
+    extra: dict[str, Any] = {"survey_accept_partial": True} if args.accept_partial else {}
+    if args.ink != "all":
+        extra["ink"] = args.ink
     found = [(n, tw) for n, tw in drawings(args.data) if args.only is None or args.only in n]
-    log(f"{len(found)} drawings; walls={args.walls}, gap {GAP_M} m, tolerance {args.tolerance} m; warming up")
+    log(f"{len(found)} drawings; walls={args.walls}, ink={args.ink}, gap {GAP_M} m, tolerance {args.tolerance} m; "
+        "warming up")
     warm_up(args.walls)
     rows = []
     t_all = time.perf_counter()
@@ -166,6 +174,7 @@ def main() -> None:
                 f"recall {row['recall']:.3f}")  # fmt: skip
     options = {
         "walls": args.walls,
+        "ink": args.ink,
         "gap_m": GAP_M,
         "scale": "metres_per_pixel from the drawing's data (RMF: least squares over its measurements)",
         "other_options": "defaults (Otsu binarization, no wall colour, no min area/thickness, no ignore/crop)",
@@ -179,7 +188,8 @@ def main() -> None:
         print(json.dumps({"options": options, "environment": env, "rows": rows}, indent=2))
         return
     partial = " (partial surveys accepted)" if args.accept_partial else ""
-    print(f"walls={args.walls}{partial}, gap {GAP_M} m, scale from the drawing's data, every other option at its "
+    print(f"walls={args.walls}{partial}, ink={args.ink}, gap {GAP_M} m, scale from the drawing's data, every other "
+          "option at its "
           f"default; tolerance {args.tolerance} m, traced walls sampled every {DEFAULT_SAMPLE_M} m")  # fmt: skip
     print()
     print(table(rows))

@@ -339,3 +339,31 @@ def test_wall_finding_on_clinic_keeps_its_figures(shared_data: Path) -> None:
     s = wall_scores(res.wall_points_xy, tw.segments)
     assert s.precision >= CLINIC_PRECISION - 0.03
     assert s.recall >= CLINIC_RECALL - 0.03
+
+
+# What benchmarks/bench_real_drawings.py --ink classify printed (walls=fill, gap 0.1 m, tolerance 0.25 m); see
+# docs/drawings.md. Ink classification that loses more than 0.03 of either on one of these fails here.
+CLASSIFIED = {
+    ("clinic", "L1"): (0.463, 0.941),
+    ("airport_terminal", "L1"): (0.557, 0.653),
+    ("hotel", "L1"): (0.550, 0.930),
+}
+
+
+@pytest.mark.parametrize(("building", "level"), sorted(CLASSIFIED))
+def test_ink_classification_on_real_drawings_keeps_its_figures(shared_data: Path, building: str,
+                                                               level: str) -> None:  # fmt: skip
+    path = shared_data / "floorplans_rmf" / f"{building}.building.yaml"
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    tw = read_rmf_level(path, level)
+    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill", ink="classify")
+    s = wall_scores(res.wall_points_xy, tw.segments)
+    precision, recall = CLASSIFIED[(building, level)]
+    assert s.precision >= precision - 0.03
+    assert s.recall >= recall - 0.03
+    everything = wall_scores(
+        build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill").wall_points_xy,
+        tw.segments,
+    )
+    assert s.precision > everything.precision  # classification must pay for itself
