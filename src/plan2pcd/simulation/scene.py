@@ -1,8 +1,8 @@
 """The true building, for simulation: a scene (YAML) and its solids as triangles.
 
 The scene is what the drawing describes plus what it does not: walls extruded to their real heights, the
-floor (and a ceiling), machines, shelving, stairways with open space below the flight, and meshes such as
-tablet scans.
+floor (and a ceiling), machines, shelving, stairways with open space below the flight, meshes such as
+tablet scans, and triangles given directly (a Gazebo world's models: :mod:`plan2pcd.simulation.gazebo`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Annotated
 
 import numpy as np
 import numpy.typing as npt
-from pydantic import AfterValidator, Field
+from pydantic import AfterValidator, ConfigDict, Field, field_validator, model_validator
 
 from plan2pcd.errors import InputError
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy
@@ -85,6 +85,52 @@ class PlacedMesh(SimModel):
     pose: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
+class SceneTriangles(SimModel):
+    """Triangles given directly: ``vertices_m`` ``(N, 3)`` in metres in the map frame (z up), ``faces``
+    ``(M, 3)`` indices into them. Made in Python (a Gazebo world's models, a mesh built by code); a YAML scene
+    may list small ones as nested lists."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, arbitrary_types_allowed=True)
+
+    vertices_m: FloatArray
+    faces: npt.NDArray[np.int64]
+    name: str = ""
+
+    @field_validator("vertices_m", mode="before")
+    @classmethod
+    def _vertices(cls, v: object) -> FloatArray:
+        try:
+            arr = np.array(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError("expected vertices as an (N, 3) array of numbers") from None
+        if arr.ndim != 2 or arr.shape[1] != 3:
+            raise ValueError(f"expected vertices as an (N, 3) array, got shape {arr.shape}")
+        if not np.isfinite(arr).all():
+            raise ValueError("expected finite vertex coordinates, got NaN or infinity")
+        return arr
+
+    @field_validator("faces", mode="before")
+    @classmethod
+    def _faces(cls, f: object) -> npt.NDArray[np.int64]:
+        try:
+            arr = np.array(f)
+        except (TypeError, ValueError):
+            raise ValueError("expected faces as an (M, 3) array of vertex indices") from None
+        if arr.size == 0:
+            arr = arr.reshape(0, 3)
+        if arr.ndim != 2 or arr.shape[1] != 3 or not (np.issubdtype(arr.dtype, np.integer) or arr.size == 0):
+            raise ValueError(f"expected faces as an (M, 3) array of vertex indices, got shape {arr.shape} "
+                             f"of {arr.dtype}")  # fmt: skip
+        return arr.astype(np.int64)
+
+    @model_validator(mode="after")
+    def _indices(self) -> SceneTriangles:
+        if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices_m)):
+            raise ValueError(f"expected face indices from 0 to {len(self.vertices_m) - 1}, got "
+                             f"{self.faces.min()}..{self.faces.max()}")  # fmt: skip
+        return self
+
+
 class Scene(SimModel):
     """The true building, for simulation."""
 
@@ -95,6 +141,7 @@ class Scene(SimModel):
     shelving: list[Shelving] = Field(default_factory=list)
     stairways: list[Stairway] = Field(default_factory=list)
     meshes: list[PlacedMesh] = Field(default_factory=list)
+    triangles: list[SceneTriangles] = Field(default_factory=list)
     test_points: dict[str, tuple[float, float, float]] = Field(default_factory=dict)  # name: (x, y, yaw in degrees)
 
 
@@ -154,7 +201,8 @@ def scene_boxes(scene: Scene) -> list[Solid]:
 
 
 def scene_triangles(scene: Scene, pad_m: float = 5.0) -> tuple[FloatArray, npt.NDArray[np.int64]]:
-    """The scene as one triangle mesh (vertices, faces): boxes, floor, ceiling and placed meshes."""
+    """The scene as one triangle mesh (vertices, faces): boxes, floor, ceiling, placed meshes and triangles.
+    The floor and ceiling reach ``pad_m`` beyond the boxes and the given triangles."""
     verts: list[FloatArray] = []
     faces: list[npt.NDArray[np.int64]] = []
     n = 0
@@ -168,9 +216,11 @@ def scene_triangles(scene: Scene, pad_m: float = 5.0) -> tuple[FloatArray, npt.N
     boxes = scene_boxes(scene)
     for b in boxes:
         add(*box_mesh(*b))
-    if boxes:
-        arr = np.array(boxes)
-        lo, hi = arr[:, :2].min(axis=0) - pad_m, arr[:, 3:5].max(axis=0) + pad_m
+    corners = [np.array([b[:2], b[3:5]]) for b in boxes]
+    corners += [t.vertices_m[:, :2] for t in scene.triangles if len(t.vertices_m)]
+    if corners:
+        arr = np.concatenate(corners)
+        lo, hi = arr.min(axis=0) - pad_m, arr.max(axis=0) + pad_m
     else:
         lo, hi = np.array([-50.0, -50.0]), np.array([50.0, 50.0])
     if scene.floor:
@@ -180,6 +230,9 @@ def scene_triangles(scene: Scene, pad_m: float = 5.0) -> tuple[FloatArray, npt.N
     for m in scene.meshes:
         v, f = read_placed_mesh(m)
         add(v, f)
+    for t in scene.triangles:
+        if len(t.faces):
+            add(t.vertices_m, t.faces)
     if not verts:
         raise InputError("the scene has nothing in it: no walls, floor, objects or meshes")
     return np.concatenate(verts), np.concatenate(faces)
