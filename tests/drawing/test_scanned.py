@@ -51,8 +51,10 @@ def test_skew_is_found(deg: float) -> None:
 def test_frame_and_title_block_straight_and_turned() -> None:
     layout = find_sheet_layout(ink(sheet()))
     assert layout.frame_inside is not None and layout.title_block is not None
-    np.testing.assert_allclose(layout.frame_inside, FRAME_INSIDE, atol=2)
-    np.testing.assert_allclose(layout.title_block, TITLE, atol=3)
+    inside = np.array(layout.frame_inside) - FRAME_INSIDE
+    assert (inside[:2] >= 0).all() and (inside[:2] <= 6).all() and (inside[2:] <= 0).all() and (inside[2:] >= -6).all()
+    block = np.array(layout.title_block) - TITLE  # a little larger than the block: its border lines in it
+    assert (block[:2] <= 0).all() and (block[:2] >= -6).all() and (block[2:] >= 0).all() and (block[2:] <= 6).all()
     # Turned by 1.2 degrees: the title block's box holds the whole turned block, the frame's box is inside it.
     mask = ink(turned(sheet(), 1.2))
     layout = find_sheet_layout(mask, 1.2)

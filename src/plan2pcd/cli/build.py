@@ -163,6 +163,15 @@ def build(
             rich_help_panel=INK,
         ),
     ] = None,
+    scanned: Annotated[
+        bool,
+        typer.Option(
+            "--scanned",
+            help="A scanned sheet: even out the paper's light (shadows, show-through) before finding the ink, and "
+            "report the sheet's skew, frame and title block with the --rotate, --crop and --ignore that handle them.",
+            rich_help_panel=INK,
+        ),
+    ] = False,
     walls: Annotated[
         WallMode | None,
         typer.Option(
@@ -296,6 +305,7 @@ def build(
         "ink": ink,
         "max_wall_thickness_m": max_wall_thickness,
         "keep": keep,
+        "scanned": scanned or None,
         "walls": walls,
         "gap_m": gap,
         "spacing_tolerance": spacing_tolerance,
@@ -382,6 +392,13 @@ def _print_build_summary(result: Any) -> None:
             f" + {fig['floor_points']:,} floor" if fig["floor_points"] else ""
         )
     table.add_row("points", f"{fig['points']:,} ({what})")
+    sheet = fig.get("sheet")
+    if sheet is not None:
+        found = f"skew {sheet['skew_deg']:+.2f} deg"
+        found += ", a frame" if sheet["frame_inside_px"] else ""
+        found += ", a title block" if sheet["title_block_px"] else ""
+        give = " ".join(sheet["suggested_options"])
+        table.add_row("scanned sheet", found + (f"; to straighten and leave them out: {give}" if give else ""))
     lo, hi = fig["bounds_min"], fig["bounds_max"]
     table.add_row("bounds", f"x {lo[0]:.2f}..{hi[0]:.2f}  y {lo[1]:.2f}..{hi[1]:.2f}  z {lo[2]:.2f}..{hi[2]:.2f} m")
     table.add_row("time", f"{sum(rep['timings_s'].values()):.2f} s")

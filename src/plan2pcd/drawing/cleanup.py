@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from plan2pcd.drawing.scanned import flatten_light
 from plan2pcd.errors import DrawingError, ParameterError
 from plan2pcd.modes import Binarization, WallMode
 from plan2pcd.recipe.model import Preprocess
@@ -207,8 +208,11 @@ def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, 
         mask = select_colour(image, pre.wall_color, pre.color_tolerance)
         found = "ink of the wall colour"
     else:
+        grey = to_grey(image)
+        if pre.scanned:  # the paper's light evened out first: a window wider than any filled wall (2 % of the sheet)
+            grey = flatten_light(grey, max(51, round(0.02 * max(grey.shape))) | 1)
         mask = binarize(
-            to_grey(image),
+            grey,
             Binarization(pre.binarization),
             threshold=pre.threshold,
             block_size_px=pre.block_size_px,

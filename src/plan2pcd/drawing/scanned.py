@@ -59,7 +59,7 @@ def estimate_skew(mask: Mask, max_deg: float = MAX_SKEW_DEG, max_side_px: int = 
     h, w = mask.shape
     f = max(1.0, max(h, w) / max_side_px)
     small = cv2.resize(mask, (max(1, round(w / f)), max(1, round(h / f))), interpolation=cv2.INTER_AREA)
-    ys, xs = np.nonzero(small > 64)
+    ys, xs = np.nonzero(small > max(int(mask.max()) // 4, 0))  # ink as 1 or 255, a quarter of a cell or more
     if len(xs) < 50:
         return 0.0
     if len(xs) > 400_000:  # enough for the profile: a fixed subset keeps the result deterministic
@@ -118,8 +118,8 @@ def find_sheet_layout(mask: Mask, skew_deg: float = 0.0, max_side_px: int = 1500
     h, w = mask.shape
     f = max(1.0, max(h, w) / max_side_px)
     sw, sh = max(1, round(w / f)), max(1, round(h / f))
-    small = mask if f == 1.0 else np.asarray((cv2.resize(mask, (sw, sh), interpolation=cv2.INTER_AREA) > 0) * 255,
-                                             dtype=np.uint8)  # fmt: skip
+    reduced = mask if f == 1.0 else cv2.resize(mask, (sw, sh), interpolation=cv2.INTER_AREA)
+    small = np.asarray((reduced > 0) * 255, dtype=np.uint8)  # ink as 1 or 255: any ink in a cell
     fx, fy = w / sw, h / sh
     centre = (sw / 2.0, sh / 2.0)
     turn = abs(skew_deg) >= MIN_SKEW_DEG
@@ -135,14 +135,16 @@ def find_sheet_layout(mask: Mask, skew_deg: float = 0.0, max_side_px: int = 1500
 
     def around(r: Rect) -> Rect:
         c = corners(r)
-        pad = np.array([fx, fy])
+        pad = 3 * np.array([fx, fy])  # three reduced pixels out: the block's own border lines included
         x0, y0 = np.floor(c.min(axis=0) - pad)
         x1, y1 = np.ceil(c.max(axis=0) + pad)
         return (max(0, int(x0)), max(0, int(y0)), min(w, int(x1)), min(h, int(y1)))
 
     def inside(r: Rect) -> Rect:
         xs, ys = np.sort(corners(r)[:, 0]), np.sort(corners(r)[:, 1])  # the inner two of each
-        return (math.ceil(xs[1] + fx), math.ceil(ys[1] + fy), math.floor(xs[2] - fx), math.floor(ys[2] - fy))
+        # Three reduced pixels in from the frame line's inner edge: clear of its blur and of JPEG ringing.
+        return (math.ceil(xs[1] + 3 * fx), math.ceil(ys[1] + 3 * fy), math.floor(xs[2] - 3 * fx),
+                math.floor(ys[2] - 3 * fy))  # fmt: skip
 
     return SheetLayout(inside(found.frame_inside) if found.frame_inside else None,
                        around(found.title_block) if found.title_block else None)  # fmt: skip

@@ -31,7 +31,7 @@ from plan2pcd.validation import revised
 log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 
-STEPS = ("read", "walls", "classify", "sample", "extrude", "merge", "write")
+STEPS = ("read", "walls", "classify", "sheet", "sample", "extrude", "merge", "write")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from plan2pcd.drawing.classify import InkClasses, classify_ink
 from plan2pcd.drawing.cleanup import check_wall_fraction, outline, wall_mask
 from plan2pcd.drawing.extrude import extrude, interior_cells, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
+from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
 from plan2pcd.drawing.survey import survey_points
 from plan2pcd.errors import DrawingError, InputError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
@@ -82,6 +83,29 @@ class DrawingWalls:
     info: DrawingInfo
     drawing_sha256: str
     ink_classes: InkClasses | None = None  # --ink classify: the class of every ink pixel
+    sheet: dict[str, Any] | None = None  # --scanned: the sheet's skew, frame and title block, and what to give
+
+
+def sheet_figures(mask: npt.NDArray[np.uint8], offset: tuple[int, int]) -> dict[str, Any]:
+    """What a scanned sheet shows beside its walls: the skew (degrees, anticlockwise as the drawing is seen),
+    the inside of the sheet's frame and the title block (drawing pixels), and the options that would leave them
+    out and straighten the map (``--rotate`` turns the map anticlockwise)."""
+    skew = estimate_skew(mask)
+    layout = find_sheet_layout(mask, skew)
+    x0, y0 = offset
+
+    def shifted(r: tuple[int, int, int, int] | None) -> list[int] | None:
+        return None if r is None else [r[0] + x0, r[1] + y0, r[2] + x0, r[3] + y0]
+
+    frame, title = shifted(layout.frame_inside), shifted(layout.title_block)
+    options = []
+    if abs(skew) >= MIN_SKEW_DEG:
+        options.append(f"--rotate {-skew:g}")
+    if frame is not None:
+        options.append("--crop " + ",".join(map(str, frame)))
+    if title is not None:
+        options.append("--ignore " + ",".join(map(str, title)))
+    return {"skew_deg": skew, "frame_inside_px": frame, "title_block_px": title, "suggested_options": options}
 
 
 def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingWalls:
@@ -116,7 +140,11 @@ def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawing
                     "walls drawn as thick strokes, filled or hatched bands, or double lines; keep a class with "
                     "--keep CLASS, or take every pixel of ink with --ink all"
                 )
-    return DrawingWalls(image, mask, wall_pixels, to_map, scale, crop, info, digest, classes)
+    sheet = None
+    if pre.scanned:
+        with step("sheet"):
+            sheet = sheet_figures(mask, (x0, y0))
+    return DrawingWalls(image, mask, wall_pixels, to_map, scale, crop, info, digest, classes, sheet)
 
 
 def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingPoints:
@@ -162,6 +190,8 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             "z_levels": len(levels),
             "floor_points": len(floor_xy),
         }
+    if walls.sheet is not None:
+        figures["sheet"] = walls.sheet
     if walls.ink_classes is not None:
         figures["ink_classes_px"] = walls.ink_classes.counts_by_name()
         figures["ink_paired_fill_px"] = walls.ink_classes.paired_fill_px

@@ -59,6 +59,7 @@ class Preprocess(_Section):
     ink: InkMode = InkMode.ALL  # classify: only the ink told apart as walls (and columns) is wall
     max_wall_thickness_m: Annotated[float, Field(gt=0, le=100.0)] = 0.6  # ... double lines up to this apart
     keep: list[InkClass] = []  # ... classes kept as wall besides walls and columns
+    scanned: bool = False  # a scanned sheet: paper light evened out; skew, frame and title block reported
 
     @model_validator(mode="after")
     def _check(self) -> Preprocess:
