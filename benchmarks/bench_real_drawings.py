@@ -10,7 +10,7 @@ default: Otsu binarization, no colour selection, no cleanup. The map's wall poin
 tolerance of a traced wall) and recall (share of traced wall length within the tolerance of a map point).
 
 Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|survey] [--ink all|classify]
-[--json]`` (``--ink classify`` keeps only the ink told apart as walls and columns)
+[--scanned] [--json]`` (``--ink classify`` keeps only the ink told apart as walls and columns)
 (``--walls survey`` needs Open3D; ``--accept-partial`` builds the surveys that cover too little of the building
 instead of refusing them). Progress goes to stderr; the table (or JSON) to stdout.
 """
@@ -108,27 +108,33 @@ def run_one(name: str, tw: TracedWalls, walls: str, tolerance: float, extra: dic
         ink_classes_px=res.report.figures.get("ink_classes_px"),
         classify_s=res.report.timings_s.get("classify"),
         survey_coverage=res.report.figures.get("survey_coverage"),
+        walls_chosen=res.report.figures.get("walls_chosen"),
     )
     return row
 
 
 def table(rows: list[dict[str, Any]]) -> str:
     survey = any(r.get("survey_coverage") is not None for r in rows)
+    chosen = any(r.get("walls_chosen") is not None for r in rows)
     head = "| drawing | size px | m/px | map points | wall points (2D) | precision | recall | build s |"
     head += " survey coverage |" if survey else ""
-    lines = [head, "|---|---|---|---|---|---|---|---|" + ("---|" if survey else "")]
+    head += " walls chosen |" if chosen else ""
+    lines = [head, "|---|---|---|---|---|---|---|---|" + ("---|" if survey else "") + ("---|" if chosen else "")]
     refused = []
     for r in rows:
         size = f"{r['size_px'][0]} x {r['size_px'][1]}"
+        extra = (" - |" if survey else "") + (" - |" if chosen else "")
         if "error" in r:
             refused.append(f"{r['drawing']}: {r['error']}")
             lines.append(f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | refused | - | - | - | "
-                         f"{r['build_s']:.2f} |" + (" - |" if survey else ""))  # fmt: skip
+                         f"{r['build_s']:.2f} |" + extra)  # fmt: skip
             continue
-        cov = f" {r['survey_coverage']:.3f} |" if survey else ""
+        cov = r.get("survey_coverage")
+        extra = (f" {cov:.3f} |" if cov is not None else " - |") if survey else ""
+        extra += f" {r['walls_chosen']} |" if chosen else ""
         lines.append(
             f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | {r['map_points']:,} | {r['wall_points_xy']:,} "
-            f"| {r['precision']:.3f} | {r['recall']:.3f} | {r['build_s']:.2f} |{cov}"
+            f"| {r['precision']:.3f} | {r['recall']:.3f} | {r['build_s']:.2f} |{extra}"
         )
     if refused:
         lines += ["", "refused:"] + [f"- {x}" for x in refused]
@@ -137,9 +143,11 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--walls", choices=["fill", "outline", "survey"], default="fill", help="wall mode (default fill)")
+    ap.add_argument("--walls", choices=["fill", "outline", "survey", "auto"], default="fill",
+                    help="wall mode (default fill)")
     ap.add_argument("--ink", choices=["all", "classify"], default="all",
                     help="all: every pixel of ink is wall (the default); classify: only walls and columns")
+    ap.add_argument("--scanned", action="store_true", help="build with --scanned (paper light evened out)")
     ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_M, help="metres (default 0.25)")
     ap.add_argument("--data", type=Path, default=DATA, help="the shared data folder (default ../shared/data)")
     ap.add_argument("--only", default=None, help="only drawings whose name contains this text")
@@ -157,6 +165,8 @@ def main() -> None:
     extra: dict[str, Any] = {"survey_accept_partial": True} if args.accept_partial else {}
     if args.ink != "all":
         extra["ink"] = args.ink
+    if args.scanned:
+        extra["scanned"] = True
     found = [(n, tw) for n, tw in drawings(args.data) if args.only is None or args.only in n]
     log(f"{len(found)} drawings; walls={args.walls}, ink={args.ink}, gap {GAP_M} m, tolerance {args.tolerance} m; "
         "warming up")
@@ -175,6 +185,7 @@ def main() -> None:
     options = {
         "walls": args.walls,
         "ink": args.ink,
+        "scanned": args.scanned,
         "gap_m": GAP_M,
         "scale": "metres_per_pixel from the drawing's data (RMF: least squares over its measurements)",
         "other_options": "defaults (Otsu binarization, no wall colour, no min area/thickness, no ignore/crop)",
@@ -188,8 +199,9 @@ def main() -> None:
         print(json.dumps({"options": options, "environment": env, "rows": rows}, indent=2))
         return
     partial = " (partial surveys accepted)" if args.accept_partial else ""
-    print(f"walls={args.walls}{partial}, ink={args.ink}, gap {GAP_M} m, scale from the drawing's data, every other "
-          "option at its "
+    scanned = ", scanned" if args.scanned else ""
+    print(f"walls={args.walls}{partial}, ink={args.ink}{scanned}, gap {GAP_M} m, scale from the drawing's data, "
+          "every other option at its "
           f"default; tolerance {args.tolerance} m, traced walls sampled every {DEFAULT_SAMPLE_M} m")  # fmt: skip
     print()
     print(table(rows))

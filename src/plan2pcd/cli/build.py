@@ -176,7 +176,10 @@ def build(
         WallMode | None,
         typer.Option(
             help=help_default(
-                Sampling, "walls", "fill: every wall pixel; outline: wall faces only; survey: what a LiDAR sees."
+                Sampling,
+                "walls",
+                "fill: every wall pixel; outline: wall faces only; survey: what a LiDAR sees; auto: survey where "
+                "it sees the walls, else outline with floor.",
             ),
             rich_help_panel=SAMPLING,
         ),
@@ -392,6 +395,8 @@ def _print_build_summary(result: Any) -> None:
             f" + {fig['floor_points']:,} floor" if fig["floor_points"] else ""
         )
     table.add_row("points", f"{fig['points']:,} ({what})")
+    if "walls_reason" in fig:
+        table.add_row("walls", fig["walls_reason"])
     sheet = fig.get("sheet")
     if sheet is not None:
         found = f"skew {sheet['skew_deg']:+.2f} deg"

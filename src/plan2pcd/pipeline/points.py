@@ -23,13 +23,14 @@ from plan2pcd.drawing.cleanup import check_wall_fraction, outline, wall_mask
 from plan2pcd.drawing.extrude import extrude, interior_cells, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
 from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
-from plan2pcd.drawing.survey import survey_points
+from plan2pcd.drawing.survey import SurveyResult, survey_points
 from plan2pcd.errors import DrawingError, InputError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
 from plan2pcd.io.images import DrawingInfo, file_sha256, probe, read_drawing
 from plan2pcd.modes import WALL_CLASSES, InkMode, WallMode
 from plan2pcd.recipe.files import drawing_frame
 from plan2pcd.recipe.model import BuildRecipe
+from plan2pcd.validation import revised
 
 FloatArray = npt.NDArray[np.float64]
 Progress = Callable[[str], None]
@@ -108,6 +109,21 @@ def sheet_figures(mask: npt.NDArray[np.uint8], offset: tuple[int, int]) -> dict[
     return {"skew_deg": skew, "frame_inside_px": frame, "title_block_px": title, "suggested_options": options}
 
 
+def _try_survey(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int],
+                recipe: BuildRecipe) -> tuple[SurveyResult | None, str]:  # fmt: skip
+    """``--walls auto``: the survey if the drawing has free space to survey and the survey sees at least
+    ``survey_min_coverage`` of its walls (never a partial survey), else None; and why, in words."""
+    strict = revised(recipe, sampling={"survey_accept_partial": False})
+    try:
+        survey = survey_points(mask, to_map, offset, strict)
+    except DrawingError as exc:
+        return None, f"outline with floor, because the survey could not be used: {exc}"
+    except ImportError:  # the survey casts rays with Open3D, an optional dependency
+        return None, "outline with floor, because the survey needs Open3D (pip install 'plan2pcd[open3d]')"
+    return survey, (f"survey: the drawing has free space inside, and the survey saw {survey.coverage:.0%} of its "
+                    f"walls from {len(survey.poses_xy)} poses")  # fmt: skip
+
+
 def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingWalls:
     """Read the recipe's drawing (checked against its recorded hash) and find its wall ink."""
     step = step or StepTimer()
@@ -152,13 +168,20 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     step = step or StepTimer()
     walls = drawing_walls(recipe, step)
     mask, to_map, scale, (x0, y0, _, _) = walls.wall_mask, walls.pixel_to_map, walls.scale, walls.crop_px
-    surface = outline(mask) if recipe.sampling.walls is WallMode.OUTLINE else mask
     gap = recipe.sampling.gap_m
     survey_poses_xy = np.empty((0, 2))
-    if recipe.sampling.walls is WallMode.SURVEY:
+    mode, survey, reason = recipe.sampling.walls, None, ""
+    if mode is WallMode.AUTO:
+        with step("sample"):
+            survey, reason = _try_survey(mask, to_map, (x0, y0), recipe)
+        mode = WallMode.SURVEY if survey is not None else WallMode.OUTLINE
+        if survey is None:  # outline walls over a floor: what a LiDAR sees of a building, without the survey
+            recipe = revised(recipe, extrusion={"floor": True})
+    surface = outline(mask) if mode is WallMode.OUTLINE else mask
+    if mode is WallMode.SURVEY:
 
         with step("sample"):
-            survey = survey_points(mask, to_map, (x0, y0), recipe)
+            survey = survey if survey is not None else survey_points(mask, to_map, (x0, y0), recipe)
             figures = survey.figures
             survey_poses_xy = survey.poses_xy
             points = jitter(survey.points, recipe.sampling.jitter_m, recipe.sampling.seed)
@@ -190,6 +213,9 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             "z_levels": len(levels),
             "floor_points": len(floor_xy),
         }
+    if recipe.sampling.walls is WallMode.AUTO:
+        figures["walls_chosen"] = mode.value + (" with floor" if mode is WallMode.OUTLINE else "")
+        figures["walls_reason"] = reason
     if walls.sheet is not None:
         figures["sheet"] = walls.sheet
     if walls.ink_classes is not None:
