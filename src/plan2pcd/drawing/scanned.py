@@ -23,7 +23,11 @@ Mask = npt.NDArray[np.uint8]
 Rect = tuple[int, int, int, int]
 
 MIN_SKEW_DEG = 0.1  # smaller estimates are within the method's error: the sheet is square
-MAX_SKEW_DEG = 5.0  # a sheet fed into a scanner by hand; more is a drawing drawn at an angle, not a skew
+MAX_SKEW_DEG = 5.0
+# How much sharper the best angle's profiles must be than the axes' to count as a skew. Measured on real plans:
+# a phone photo of a hand-drawn plan turned by 0.9 degrees, 1.12; square estate-agent and CAD plans gave
+# spurious peaks of 1.00 to 1.04 (thick walls and text blur the profiles); the synthetic sheet turned 1.2 degrees, 4.0.
+SHARPER = 1.05  # a sheet fed into a scanner by hand; more is a drawing drawn at an angle, not a skew
 
 
 def flatten_light(grey: Grey, window_px: int) -> Grey:
@@ -49,8 +53,8 @@ def flatten_light(grey: Grey, window_px: int) -> Grey:
 
 def estimate_skew(mask: Mask, max_deg: float = MAX_SKEW_DEG, max_side_px: int = 1500) -> float:
     """The angle (degrees, anticlockwise as the image is seen) by which the ink's long straight lines are
-    turned off the image axes, within ``max_deg``. Angles under ``MIN_SKEW_DEG`` are the error of the method
-    (a drawing drawn square gives a few hundredths).
+    turned off the image axes, within ``max_deg``; 0 when no angle is clearly (``SHARPER``) better than the
+    axes. Angles under ``MIN_SKEW_DEG`` are the error of the method (a square drawing gives a few hundredths).
 
     Projection profiles: the ink, turned by each candidate angle, is counted along rows and along columns;
     walls parallel to the axes give the sharpest profiles (the largest sum of squared counts). Coarse steps of
@@ -80,7 +84,10 @@ def estimate_skew(mask: Mask, max_deg: float = MAX_SKEW_DEG, max_side_px: int = 
     coarse = np.arange(-max_deg, max_deg + 1e-9, 0.25)
     best = float(coarse[int(np.argmax([sharpness(float(d)) for d in coarse]))])
     fine = np.arange(best - 0.25, best + 0.25 + 1e-9, 0.01)
-    best = float(fine[int(np.argmax([sharpness(float(d)) for d in fine]))])
+    scores = [sharpness(float(d)) for d in fine]
+    best = float(fine[int(np.argmax(scores))])
+    if max(scores) < SHARPER * sharpness(0.0):  # no angle clearly sharper than the axes: the sheet is square
+        return 0.0
     return round(-best, 2) + 0.0  # the ink was turned by -best (y down: a turn on screen has the other sign)
 
 
