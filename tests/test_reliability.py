@@ -22,6 +22,7 @@ from plan2pcd.geometry.transforms import matrix_from_xyzrpy, transform_points
 from plan2pcd.io.pcd import encode_pcd, read_pcd
 from plan2pcd.io.recordings import write_pcd_folder, write_tum
 from plan2pcd.pipeline.build import build_map
+from plan2pcd.pipeline.edit import merge_scan
 from tests.helpers import draw_walls
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "reliability.md"
@@ -75,6 +76,12 @@ def write_fixture(d: Path) -> None:
     stamps = [100.0, 100.1, 100.2]
     write_pcd_folder(d / "scans", stamps, scans)
     (d / "scan.pcd").write_bytes(encode_pcd(scans[0]))
+    # A merged map whose recipe names a scan that is gone.
+    (d / "chair.pcd").write_bytes(encode_pcd(scans[0][:200]))
+    merge_scan(d / "map.pcd", d / "chair.pcd", d / "merged.pcd", T_map_scan_init=poses[0], refine=False)
+    merged = (d / "merged.yaml").read_text()
+    (d / "gone_scan.yaml").write_text(merged.replace("scan: chair.pcd", "scan: gone.pcd"))
+    assert (d / "gone_scan.yaml").read_text() != merged
     for name, text in (("scans_nan_stamps", "100.0\nnan\n100.2\n"), ("scans_same_stamps", "100.0\n100.1\n100.1\n")):
         write_pcd_folder(d / name, stamps, scans)
         (d / name / "stamps.txt").write_text(text)

@@ -41,6 +41,9 @@ class MapFrame:
 
 def placed_scan(step: MergeStep, gap_m: float) -> tuple[FloatArray, str]:
     """A recorded scan, read (its file checked against the recorded hash) and put at its pose in the map."""
+    if not Path(step.scan).is_file():
+        raise InputError(f"the recipe's merge step names the scan {step.scan}, which is not there: expected the "
+                         "scan file the map was merged from (restore it, or rebuild without that step)")  # fmt: skip
     digest = file_sha256(Path(step.scan))
     if step.scan_sha256 is not None and step.scan_sha256 != digest:
         raise InputError(f"{step.scan} has changed since the recipe was written (sha256 {digest[:12]}...)")
@@ -83,6 +86,9 @@ def apply_update(
         assert step.drawing is not None
         if recipe is None:
             raise ParameterError("a drawing update needs the map's recipe (its scale and cleanup)")
+        if not Path(step.drawing).is_file():
+            raise InputError(f"the recipe's update step names the drawing {step.drawing}, which is not there: "
+                             "expected the updated drawing the region was rebuilt from")  # fmt: skip
         digest = file_sha256(Path(step.drawing))
         if step.drawing_sha256 is not None and step.drawing_sha256 != digest:
             raise InputError(f"{step.drawing} has changed since the recipe was written (sha256 {digest[:12]}...)")
