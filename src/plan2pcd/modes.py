@@ -105,6 +105,10 @@ class InkClass(str, Enum):
     DASHED = "dashed"  # a row of short dashes: hidden edges, boundaries, planned areas
     FILL = "fill"  # a filled or hatched area wider than a wall: labels, zones, hatching inside rooms
     FURNITURE = "furniture"  # every other shape: furniture, machines, fittings, symbols
+    # Only by colour (``--class NAME=#RRGGBB``), never by shape:
+    WINDOW = "window"  # a window across a wall: wall below the sill and above the head
+    MACHINE = "machine"  # a machine: up to the machine height
+    ANNOTATION = "annotation"  # ink of an annotation colour: dropped
 
     @property
     def code(self) -> int:
@@ -114,6 +118,28 @@ class InkClass(str, Enum):
 
 _INK_CODES = {c.value: i for i, c in enumerate(InkClass, start=1)}
 WALL_CLASSES = (InkClass.WALL, InkClass.COLUMN)  # the classes a build keeps unless told otherwise
+COLOUR_ONLY_CLASSES = (InkClass.WINDOW, InkClass.MACHINE, InkClass.ANNOTATION)  # never told by shape
+
+
+class MapClass(str, Enum):
+    """A class of ink as chosen by colour (``--class NAME=#RRGGBB``), each with its heights in the map."""
+
+    WALLS = "walls"  # z-min to height
+    COLUMNS = "columns"  # z-min to height
+    WINDOWS = "windows"  # wall below the sill and above the head
+    DOORS = "doors"  # open: no points
+    FURNITURE = "furniture"  # up to the furniture height
+    MACHINES = "machines"  # up to the machine height
+    ANNOTATION = "annotation"  # text, dimensions and the like: no points
+
+    @property
+    def ink_class(self) -> InkClass:
+        """The class its ink gets in the label image."""
+        return InkClass(_INK_OF_MAP[self.value])
+
+
+_INK_OF_MAP = {"walls": "wall", "columns": "column", "windows": "window", "doors": "door", "furniture": "furniture",
+               "machines": "machine", "annotation": "annotation"}  # fmt: skip
 
 
 class GazeboGeometry(str, Enum):

@@ -53,18 +53,20 @@ def revised(model: M, prefix: str = "", **changes: Any) -> M:
     """A copy of ``model`` with ``changes``, validated again as a whole.
 
     A change whose value is a dict and whose field holds a model changes only the keys given
-    (``revised(recipe, sampling={"gap_m": 0.4})`` keeps the other sampling fields)."""
+    (``revised(recipe, sampling={"gap_m": 0.4})`` keeps the other sampling fields); a field that holds a plain
+    dict is replaced whole."""
     data = model.model_dump()
-    _merge(data, changes, prefix, type(model).__name__)
+    _merge(model, data, changes, prefix, type(model).__name__)
     return validated(type(model), data, prefix)
 
 
-def _merge(data: dict[str, Any], changes: dict[str, Any], prefix: str, owner: str) -> None:
+def _merge(model: BaseModel, data: dict[str, Any], changes: dict[str, Any], prefix: str, owner: str) -> None:
     for key, value in changes.items():
         if key not in data:
             raise ParameterError(f"{prefix}unknown field {key!r} of {owner}")
-        if isinstance(value, dict) and isinstance(data[key], dict):
-            _merge(data[key], value, f"{prefix}{key}.", key)
+        field = getattr(model, key, None)
+        if isinstance(value, dict) and isinstance(field, BaseModel):  # a section: only the keys given change
+            _merge(field, data[key], value, f"{prefix}{key}.", key)
         else:
             data[key] = _plain(value)
 

@@ -158,8 +158,18 @@ def build(
     keep: Annotated[
         list[InkClass] | None,
         typer.Option(
-            help="--ink classify: keep this class of ink as wall too (door, text, dimension, dashed, fill, "
-            "furniture). Repeatable.",
+            help="--ink classify: keep this class of ink too (door, text, dimension, dashed, fill as wall; "
+            "furniture at --furniture-height). Repeatable.",
+            rich_help_panel=INK,
+        ),
+    ] = None,
+    classes: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--class",
+            help="NAME=#RRGGBB: ink of this colour (within --color-tolerance) is of class NAME (walls, columns, "
+            "windows, doors, furniture, machines, annotation), whatever its shape; the rest goes by --ink. "
+            "Repeatable.",
             rich_help_panel=INK,
         ),
     ] = None,
@@ -234,6 +244,34 @@ def build(
     ceiling: Annotated[
         float | None, typer.Option(help="--walls survey: a ceiling at this height (m).", rich_help_panel=HEIGHT)
     ] = None,
+    furniture_height: Annotated[
+        float | None,
+        typer.Option(
+            help=help_default(Extrusion, "furniture_height_m", "Furniture (kept or by colour) up to this, m above "
+                              "z-min."),
+            rich_help_panel=HEIGHT,
+        ),
+    ] = None,
+    machine_height: Annotated[
+        float | None,
+        typer.Option(
+            help=help_default(Extrusion, "machine_height_m", "Machines (--class machines=...) up to this, m above "
+                              "z-min."),
+            rich_help_panel=HEIGHT,
+        ),
+    ] = None,
+    sill: Annotated[
+        float | None,
+        typer.Option(
+            help=help_default(Extrusion, "sill_m", "Windows (--class windows=...): wall below this, m above z-min."),
+            rich_help_panel=HEIGHT,
+        ),
+    ] = None,
+    head: Annotated[
+        float | None,
+        typer.Option(help=help_default(Extrusion, "head_m", "Windows: wall above this, m above z-min."),
+                     rich_help_panel=HEIGHT),
+    ] = None,
     survey_spacing: Annotated[
         float | None,
         typer.Option(
@@ -282,6 +320,7 @@ def build(
 ) -> None:
     """Build a PCD map from a drawing (or rebuild one from its recipe)."""
     from plan2pcd.drawing.cleanup import parse_colour
+    from plan2pcd.drawing.colours import parse_classes
     from plan2pcd.pipeline.build import STEPS, build_map
     from plan2pcd.recipe.model import recipe_from
 
@@ -308,6 +347,7 @@ def build(
         "ink": ink,
         "max_wall_thickness_m": max_wall_thickness,
         "keep": keep,
+        "classes": parse_classes(classes) if classes else None,
         "scanned": scanned or None,
         "walls": walls,
         "gap_m": gap,
@@ -320,6 +360,10 @@ def build(
         "floor": floor or None,
         "floor_close_m": floor_close,
         "ceiling_m": ceiling,
+        "furniture_height_m": furniture_height,
+        "machine_height_m": machine_height,
+        "sill_m": sill,
+        "head_m": head,
         "survey_spacing_m": survey_spacing,
         "survey_height_m": survey_height,
         "survey_clearance_m": survey_clearance,
@@ -391,10 +435,14 @@ def _print_build_summary(result: Any) -> None:
         missed = len(fig["survey_rooms_missed"])
         table.add_row("survey", f"{seen}, {fig['survey_rooms']} rooms, {missed} without a pose")
     else:
-        what = f"{fig['wall_points_2d']:,} wall points x {fig['z_levels']} levels" + (
+        levels = "each class at its own levels" if len(fig.get("classes", {})) > 1 else f"{fig['z_levels']} levels"
+        what = f"{fig['wall_points_2d']:,} wall points x {levels}" + (
             f" + {fig['floor_points']:,} floor" if fig["floor_points"] else ""
         )
     table.add_row("points", f"{fig['points']:,} ({what})")
+    for name, c in fig.get("classes", {}).items():
+        z = ", ".join(f"{lo:g}..{hi:g}" for lo, hi in c["z_m"])
+        table.add_row(f"  {name}", f"{c['points']:,} points from {c['pixels']:,} px, z {z} m")
     if "walls_reason" in fig:
         table.add_row("walls", fig["walls_reason"])
     sheet = fig.get("sheet")

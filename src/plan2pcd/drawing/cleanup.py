@@ -198,8 +198,10 @@ def check_wall_fraction(mask: Mask, max_fraction: float = 0.9) -> int:
     return count
 
 
-def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, int] = (0, 0)) -> Mask:
-    """The wall-ink mask of a (cropped) drawing by a recipe's preprocessing section.
+def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, int] = (0, 0),
+              extra_ink: npt.NDArray[np.bool_] | None = None) -> Mask:  # fmt: skip
+    """The wall-ink mask of a (cropped) drawing by a recipe's preprocessing section; ``extra_ink`` (the pixels
+    of a class colour) is ink too, however light, before the filters.
 
     A :class:`DrawingError` when no ink is left; when a filter removed the last of it, the message names that
     filter and what it had left to remove.
@@ -220,6 +222,8 @@ def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, 
             invert=pre.invert,
         )
         found = "ink"
+    if extra_ink is not None:
+        mask = np.asarray(mask | extra_ink, dtype=np.uint8)
     steps: list[tuple[str, Callable[[Mask], Mask]]] = [
         ("--ignore", lambda m: clear_regions(m, pre.ignore, offset)),
         (f"--min-thickness {pre.min_thickness_px}", lambda m: remove_thin_strokes(m, pre.min_thickness_px)),

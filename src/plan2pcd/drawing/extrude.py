@@ -5,6 +5,8 @@ Pure functions over numpy arrays.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 import numpy.typing as npt
@@ -12,6 +14,7 @@ import numpy.typing as npt
 from plan2pcd.errors import ParameterError
 
 FloatArray = npt.NDArray[np.float64]
+_SAME_M = 1e-9  # heights closer than this are one level
 
 
 def z_levels(z_min: float, z_max: float, z_gap: float) -> FloatArray:
@@ -22,6 +25,19 @@ def z_levels(z_min: float, z_max: float, z_gap: float) -> FloatArray:
         raise ParameterError(f"wall height must be above z-min ({z_min:g} m), got {z_max:g} m")
     n = int(np.floor((z_max - z_min) / z_gap + 1e-9)) + 1
     return z_min + z_gap * np.arange(n, dtype=np.float64)
+
+
+def levels_in(levels: FloatArray, spans: Sequence[tuple[float, float]]) -> FloatArray:
+    """The heights of a class that fills ``spans`` (z ranges, metres): both ends of each span and the ``levels``
+    between them, ascending, each once. Spans whose ends are levels (as z-min to the top wall level) give those
+    levels exactly; a span of one height gives that height."""
+    out: list[float] = []
+    for lo, hi in spans:
+        if hi < lo:
+            raise ParameterError(f"a height range must run upwards, got {lo:g} to {hi:g} m")
+        inner = levels[(levels > lo + _SAME_M) & (levels < hi - _SAME_M)]
+        out += [lo, *inner.tolist()] + ([hi] if hi - lo > _SAME_M else [])
+    return np.unique(np.asarray(out, dtype=np.float64))
 
 
 def extrude(points_xy: FloatArray, levels: FloatArray) -> FloatArray:

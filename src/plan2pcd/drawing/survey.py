@@ -8,6 +8,7 @@ on a grid of poses in the building's free space, and the points its rays hit are
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,28 +32,47 @@ FloatArray = npt.NDArray[np.float64]
 MODEL_CELL_M = 0.05  # the extruded model's resolution
 
 
+Spans = Sequence[tuple[float, float]]
+Model = tuple[FloatArray, npt.NDArray[np.int64], FloatArray, float]
+
+
 def wall_model(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], z0: float, z1: float,
-               ceiling: float | None) -> tuple[FloatArray, npt.NDArray[np.int64], FloatArray, float]:  # fmt: skip
+               ceiling: float | None, parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]] = ()) -> Model:  # fmt: skip
     """Triangles of the walls (runs of wall cells along rows, extruded from ``z0`` to ``z1``), the floor and
-    the ceiling; also the occupancy grid (cells of ``cell`` pixels) the model was made from."""
+    the ceiling; also the occupancy grid (cells of ``cell`` pixels) the model was made from. ``parts`` are the
+    ink of other classes (a mask beside ``mask``) with the height ranges each fills: a counter to 0.8 m, a window
+    as wall below its sill and above its head; the occupancy grid holds them too."""
 
     mpp = to_map.metres_per_pixel
     cell = max(1, round(MODEL_CELL_M / mpp))
     h, w = mask.shape
     gh, gw = -(-h // cell), -(-w // cell)
-    padded = np.zeros((gh * cell, gw * cell), dtype=np.uint8)
-    padded[:h, :w] = mask
-    occ = padded.reshape(gh, cell, gw, cell).max(axis=(1, 3))
+
+    def cells(m: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+        padded = np.zeros((gh * cell, gw * cell), dtype=np.uint8)
+        padded[:h, :w] = m
+        return np.asarray(padded.reshape(gh, cell, gw, cell).max(axis=(1, 3)), dtype=np.uint8)
+
+    occ = cells(mask)
+    layers: list[tuple[npt.NDArray[np.uint8], Spans]] = [(occ.copy(), [(z0, z1)])]
+    for part, spans in parts:
+        layer = cells(part) & (1 - occ)  # a cell of wall stays wall to the top
+        layers.append((layer, spans))
+        occ = occ | layer
     verts, faces = [], []
     n = 0
-    for r in range(gh):
-        row = np.concatenate([[0], occ[r], [0]]).astype(np.int8)
-        edges = np.flatnonzero(np.diff(row))
-        for a, b in zip(edges[::2], edges[1::2], strict=True):
-            v, f = _box_mesh(a * cell, r * cell, z0, b * cell, (r + 1) * cell, z1)
-            verts.append(v)
-            faces.append(f + n)
-            n += len(v)
+    for layer, spans in layers:
+        for r in range(gh):
+            row = np.concatenate([[0], layer[r], [0]]).astype(np.int8)
+            edges = np.flatnonzero(np.diff(row))
+            for a, b in zip(edges[::2], edges[1::2], strict=True):
+                for za, zb in spans:
+                    if zb <= za:
+                        continue
+                    v, f = _box_mesh(a * cell, r * cell, za, b * cell, (r + 1) * cell, zb)
+                    verts.append(v)
+                    faces.append(f + n)
+                    n += len(v)
     if not verts:
         raise DrawingError("no walls to survey")
     v = np.concatenate(verts)
@@ -192,12 +212,14 @@ class SurveyResult:
 
 
 def survey_points(
-    mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe
+    mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe,
+    parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]] = (),
 ) -> SurveyResult:
-    """The survey map's points and what was measured making them. A survey that saw less than the recipe's
+    """The survey map's points and what was measured making them (``parts``: ink of other classes and their
+    height ranges, as :func:`wall_model` takes them). A survey that saw less than the recipe's
     ``survey_min_coverage`` of the walls stops with a :class:`DrawingError` unless ``survey_accept_partial``."""
     s, e = recipe.sampling, recipe.extrusion
-    v, f, occ, cell = wall_model(mask, to_map, offset, e.z_min_m, e.height_m, e.ceiling_m)
+    v, f, occ, cell = wall_model(mask, to_map, offset, e.z_min_m, e.height_m, e.ceiling_m, parts)
     plan = survey_plan(occ, cell, to_map, offset, s.survey_spacing_m, s.survey_clearance_m, s.survey_close_m,
                        s.survey_seeds_m)  # fmt: skip
     xy = plan.poses_xy
@@ -210,10 +232,10 @@ def survey_points(
     rc = Raycaster((v, f), lidar)
     poses = [matrix_from_xyzrpy(x, y, e.z_min_m + s.survey_height_m, 0.0, 0.0, 0.0) for x, y in xy]
     rng = np.random.default_rng(s.seed)
-    parts = [
+    scans = [
         transform_points(t, pts.astype(np.float64)) for t, (pts, _) in zip(poses, rc.scans(poses, rng), strict=True)
     ]
-    pts = np.concatenate(parts)
+    pts = np.concatenate(scans)
     keep = pts[:, 2] <= e.height_m + 1e-6  # nothing above the walls (when there is no ceiling: nothing there)
     out = voxel_filter(pts[keep], s.gap_m)
     on_walls = pts[(pts[:, 2] > e.z_min_m + 0.05) & (pts[:, 2] < e.height_m - 0.05)]

@@ -32,6 +32,9 @@ CLASS_BGR = {
     InkClass.DASHED: (170, 170, 0),  # teal
     InkClass.FILL: (120, 120, 120),  # grey
     InkClass.FURNITURE: (0, 200, 230),  # yellow
+    InkClass.WINDOW: (230, 160, 0),  # sky blue
+    InkClass.MACHINE: (40, 40, 200),  # dark red
+    InkClass.ANNOTATION: (200, 90, 60),  # steel blue, as text
 }
 
 

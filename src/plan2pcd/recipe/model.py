@@ -10,11 +10,13 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.io.yamlfile import read_yaml
 from plan2pcd.modes import (
+    COLOUR_ONLY_CLASSES,
     WALL_CLASSES,
     Binarization,
     InkClass,
     InkMode,
     LengthUnit,
+    MapClass,
     PcdEncoding,
     UpAxis,
     UpdateAction,
@@ -58,7 +60,8 @@ class Preprocess(_Section):
     crop: Rect | None = None
     ink: InkMode = InkMode.ALL  # classify: only the ink told apart as walls (and columns) is wall
     max_wall_thickness_m: Annotated[float, Field(gt=0, le=100.0)] = 0.6  # ... double lines up to this apart
-    keep: list[InkClass] = []  # ... classes kept as wall besides walls and columns
+    keep: list[InkClass] = []  # ... classes kept as wall besides walls and columns (furniture: at its height)
+    classes: dict[MapClass, tuple[int, int, int]] = {}  # ink of this RGB colour (within the tolerance) is this class
     scanned: bool = False  # a scanned sheet: paper light evened out; skew, frame and title block reported
 
     @model_validator(mode="after")
@@ -69,6 +72,10 @@ class Preprocess(_Section):
         if any(c in WALL_CLASSES for c in self.keep):
             raise ValueError(f"walls and columns are always kept; keep takes the other classes, got "
                              f"{', '.join(c.value for c in self.keep)}")  # fmt: skip
+        if own := [c.value for c in self.keep if c in COLOUR_ONLY_CLASSES]:
+            raise ValueError(f"keep takes classes told by shape; {', '.join(own)} come(s) by colour only "
+                             "(--class NAME=#RRGGBB), and windows and machines are always in the map")  # fmt: skip
+        self._check_classes()
         if self.binarization is Binarization.FIXED and self.threshold is None:
             raise ValueError("fixed binarization needs a threshold (0-255)")
         if self.threshold is not None and self.binarization is Binarization.OTSU:
@@ -81,6 +88,31 @@ class Preprocess(_Section):
             if rect is not None and not (rect[2] > rect[0] and rect[3] > rect[1]):
                 raise ValueError(f"{name} region {rect} must be X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0")
         return self
+
+    def _check_classes(self) -> None:
+        if not self.classes:
+            return
+        if self.wall_color is not None:
+            raise ValueError("wall_color and classes do not go together: give the wall colour as a class "
+                             "(--class walls=#RRGGBB)")  # fmt: skip
+        for name, rgb in self.classes.items():
+            if not all(0 <= c <= 255 for c in rgb):
+                raise ValueError(f"the colour of class {name.value} must have components 0-255, got {list(rgb)}")
+        items = list(self.classes.items())
+        for i, (a, rgb_a) in enumerate(items):
+            for b, rgb_b in items[i + 1 :]:
+                dist = sum((x - y) ** 2 for x, y in zip(rgb_a, rgb_b, strict=True)) ** 0.5
+                if dist <= self.color_tolerance:
+                    raise ValueError(
+                        f"classes {a.value} ({hex_colour(rgb_a)}) and {b.value} ({hex_colour(rgb_b)}) have colours "
+                        f"{dist:.0f} apart, within the colour tolerance {self.color_tolerance:g}: expected a "
+                        "colour of its own for each class (or a lower --color-tolerance)"
+                    )
+
+
+def hex_colour(rgb: tuple[int, int, int]) -> str:
+    """(R, G, B) as ``#rrggbb``."""
+    return "#" + "".join(f"{c:02x}" for c in rgb)
 
 
 class Scale(_Section):
@@ -142,11 +174,18 @@ class Extrusion(_Section):
     floor: bool = False
     floor_close_m: Annotated[float, Field(ge=0, le=100.0)] = 2.0
     ceiling_m: Annotated[float, Field(gt=0, le=1000.0)] | None = None  # --walls survey: a ceiling at this height
+    # Heights of the ink classes above z-min (--ink classify, --class): walls and columns go to height_m.
+    furniture_height_m: Annotated[float, Field(gt=0, le=1000.0)] = 0.8
+    machine_height_m: Annotated[float, Field(gt=0, le=1000.0)] = 2.0
+    sill_m: Annotated[float, Field(gt=0, le=1000.0)] = 0.9  # windows: wall below the sill ...
+    head_m: Annotated[float, Field(gt=0, le=1000.0)] = 2.1  # ... and above the head
 
     @model_validator(mode="after")
     def _check(self) -> Extrusion:
         if self.height_m <= self.z_min_m:
             raise ValueError(f"height ({self.height_m:g} m) must be above z-min ({self.z_min_m:g} m)")
+        if self.head_m <= self.sill_m:
+            raise ValueError(f"a window's head ({self.head_m:g} m) must be above its sill ({self.sill_m:g} m)")
         return self
 
 
