@@ -93,3 +93,15 @@ def test_walls_auto_surveys_a_closed_building_and_outlines_the_rest(tmp_path: Pa
     outline = build_map(tmp_path / "halls.png", metres_per_pixel=MPP, walls="outline", floor=True)
     np.testing.assert_array_equal(res.points, outline.points)
     assert fig["floor_points"] > 0 and (res.points[:, 0] > 5.5).any()  # both halls, floor included
+
+
+def test_a_step_timed_twice_counts_both_times(monkeypatch: pytest.MonkeyPatch) -> None:
+    import plan2pcd.pipeline.points as points
+
+    clock = iter([0.0, 1.0, 10.0, 12.0, 20.0, 20.5])  # sample 1 s, sample again 2 s, write 0.5 s
+    monkeypatch.setattr("plan2pcd.pipeline.points.time.perf_counter", lambda: next(clock))
+    timer = points.StepTimer()
+    for name in ("sample", "sample", "write"):
+        with timer(name):
+            pass
+    assert timer.timings_s == {"sample": 3.0, "write": 0.5}

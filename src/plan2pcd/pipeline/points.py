@@ -72,7 +72,8 @@ class StepTimer:
             self.progress(name)
         t0 = time.perf_counter()
         yield
-        self.timings_s[name] = round(time.perf_counter() - t0, 4)
+        # A step timed twice (the survey that --walls auto tries, then the sampling) counts both times.
+        self.timings_s[name] = round(self.timings_s.get(name, 0.0) + time.perf_counter() - t0, 4)
 
 
 @dataclass
