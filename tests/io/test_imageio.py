@@ -113,3 +113,21 @@ def test_beyond_opencvs_pixel_limit_is_one_line(tmp_path: Path) -> None:
     (tmp_path / "huge.png").write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IEND", b""))
     with pytest.raises(InputError, match=r"at most 1,073,741,824 pixels \(OpenCV's limit\), got 40000 x 30000"):
         read_drawing(tmp_path / "huge.png")
+
+
+def test_png_orientation_is_read_without_decoding_the_pixels(tmp_path: Path, grey: np.ndarray,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+    from PIL import PngImagePlugin
+
+    exif = Image.Exif()
+    exif[0x0112] = 6  # shown turned a quarter clockwise
+    Image.fromarray(np.ascontiguousarray(np.rot90(grey, 1))).save(tmp_path / "rot.png", exif=exif.tobytes())
+    shown = read_drawing(tmp_path / "rot.png")
+    np.testing.assert_array_equal(shown, grey)
+
+    def no_decoding(self: object) -> None:
+        raise AssertionError("probe decoded the pixels")
+
+    monkeypatch.setattr(PngImagePlugin.PngImageFile, "load", no_decoding)
+    info = probe(tmp_path / "rot.png")  # an A0 PNG took 0.8 s to probe when Pillow decoded it for its EXIF
+    assert (info.width, info.height, info.orientation) == (200, 150, 6)

@@ -62,7 +62,16 @@ def _orientation(im: Image.Image) -> int:
     """The EXIF orientation (1-8); 1 when there is none, or when the EXIF block is unreadable or holds a value
     outside the eight, as image viewers take it."""
     try:
-        value = im.getexif().get(EXIF_ORIENTATION, 1)
+        if im.format == "PNG":
+            # Pillow's PNG getexif() decodes every pixel first (an eXIf chunk may follow the image data): 0.8 s
+            # on an A0 sheet. The chunk is read here only where writers put it, before the image data.
+            exif = Image.Exif()
+            raw = im.info.get("exif")
+            if raw:
+                exif.load(raw)
+        else:
+            exif = im.getexif()
+        value = exif.get(EXIF_ORIENTATION, 1)
     except Exception:  # a corrupt EXIF block (Pillow raises several kinds) does not make the pixels unreadable
         return 1
     return value if isinstance(value, int) and 1 <= value <= 8 else 1
