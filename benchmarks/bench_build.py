@@ -3,6 +3,8 @@
 Prints each figure beside a reference measured in the same run:
 - the whole build (``build_map``, drawing to PCD file) in a fresh process, wall time and peak memory, beside
   decoding the same PNG alone (``cv2.imread``);
+- the same build with ``--ink classify`` (ink classes told apart by shape), run alternately with the default
+  build, with the classification step's own time;
 - the 2D voxel grid filter (``voxel_grid_2d`` on the wall mask) beside Open3D's ``voxel_down_sample`` (C++)
   on the same wall pixels as 3D points.
 
@@ -19,6 +21,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -64,7 +67,7 @@ import numpy as np
 voxel_grid_2d(np.ones((4, 4), np.uint8), 2.0)
 t1 = time.perf_counter()
 res = build_map(sys.argv[1], sys.argv[2], force=True, metres_per_pixel=float(sys.argv[3]), gap_m=float(sys.argv[4]),
-                min_thickness_px=8)
+                min_thickness_px=8, ink=sys.argv[5])
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "points": len(res.points),
                   "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
@@ -91,15 +94,20 @@ def main() -> None:
             cv2.imread(str(drawing), cv2.IMREAD_GRAYSCALE)
             decode.append(time.perf_counter() - t)
 
-        runs = []
-        for _ in range(args.repeats):
+        def child(ink: str) -> dict[str, Any]:
             out = subprocess.run(
-                [sys.executable, "-c", CHILD, str(drawing), str(Path(tmp) / "map.pcd"), str(MPP), str(GAP)],
+                [sys.executable, "-c", CHILD, str(drawing), str(Path(tmp) / "map.pcd"), str(MPP), str(GAP), ink],
                 capture_output=True,
                 text=True,
                 check=True,
             )
-            runs.append(json.loads(out.stdout))
+            return dict(json.loads(out.stdout))
+
+        child("classify")  # untimed: numba compiles and caches the classification kernels if it has not yet
+        runs, classified = [], []
+        for _ in range(args.repeats):  # alternately, so that both builds see the same load
+            runs.append(child("all"))
+            classified.append(child("classify"))
         build = median([r["build_s"] for r in runs])
         peak = max(r["peak_rss_gb"] for r in runs)
         steps = {k: median([r["timings"][k] for r in runs]) for k in runs[0]["timings"]}
@@ -108,6 +116,18 @@ def main() -> None:
             f"decoding the PNG alone: {median(decode):.2f} s; ratio {build / median(decode):.2f}x"
         )
         print("  steps (median s): " + ", ".join(f"{k} {v:.2f}" for k, v in steps.items()))
+        build_c = median([r["build_s"] for r in classified])
+        steps_c = {k: median([r["timings"][k] for r in classified]) for k in classified[0]["timings"]}
+        print(
+            f"build_map with --ink classify: median {build_c:.2f} s over {args.repeats} runs (target <= 2.0 s), "
+            f"beside {build:.2f} s for the default build in the same run; ratio {build_c / build:.2f}x; "
+            f"the classify step: median {steps_c['classify']:.2f} s"
+        )
+        print("  steps (median s): " + ", ".join(f"{k} {v:.2f}" for k, v in steps_c.items()))
+        print(
+            f"  peak memory {max(r['peak_rss_gb'] for r in classified):.2f} GB (target <= 2.5 GB); "
+            f"points {classified[0]['points']:,}"
+        )
         cli = []
         exe = Path(sys.executable).with_name("plan2pcd")
         for _ in range(args.repeats):

@@ -164,3 +164,20 @@ def test_empty_ink_and_bad_parameters() -> None:
         classify_ink(np.zeros((4, 4), np.uint8), 0.0)
     with pytest.raises(ParameterError, match="max_wall_thickness_m"):
         InkClassParams(max_wall_thickness_m=-1.0)
+
+
+def test_counts_and_masks_agree_with_the_labels_on_a_sheet_of_cut_cells() -> None:
+    """A sheet whose size is no multiple of the work reduction (cut cells at its right and bottom edges): the
+    counts are the pixels of each class in the label image, and a mask of classes whose codes are not
+    consecutive is the label image's pixels of those classes."""
+    ink, _ = _drawing()
+    fine = cv2.resize(ink, None, fx=3, fy=3, interpolation=cv2.INTER_NEAREST)[:-4, :-7]
+    res = classify_ink(np.ascontiguousarray(fine), MPP / 3)
+    assert res.work_px == 6 and fine.shape[0] % 6 and fine.shape[1] % 6
+    assert (res.labels[fine > 0] > 0).all()
+    for cls in InkClass:
+        assert res.counts.get(cls, 0) == int((res.labels == cls.code).sum()), cls
+    chosen = [InkClass.WALL, InkClass.DOOR, InkClass.DASHED, InkClass.FURNITURE]
+    expected = np.isin(res.labels, [c.code for c in chosen]).astype(np.uint8)
+    np.testing.assert_array_equal(res.mask(chosen), expected)
+    assert not res.mask([InkClass.WINDOW]).any() and not res.mask([]).any()
