@@ -49,7 +49,8 @@ def render_build_preview(
 ) -> npt.NDArray[np.uint8]:
     """A BGR picture: the drawing faded, wall pixels in red, the map's 2D points as blue dots, the survey's
     LiDAR poses as green crosses; with ``ink_labels`` (``InkClass`` codes, ``--ink classify``), the ink of
-    every other class in its colour of :data:`CLASS_BGR` beneath the walls. Pure."""
+    every other class in its colour of :data:`CLASS_BGR`: full where the class is in the map (at its own
+    height), pale where it was left out. Pure."""
     grey = to_grey(image)
     wall = wall_mask if wall_mask is not None else np.zeros_like(grey)
     f = min(1.0, MAX_SIDE_PX / max(grey.shape))
@@ -60,6 +61,7 @@ def render_build_preview(
     mask = wall > 0
     faded = (160 + grey.astype(np.uint16) * 95 // 255).astype(np.uint8)
     canvas = cv2.cvtColor(faded, cv2.COLOR_GRAY2BGR)
+    walls = mask.copy()
     if ink_labels is not None:
         for cls, bgr in CLASS_BGR.items():
             if cls is InkClass.WALL:
@@ -67,8 +69,13 @@ def render_build_preview(
             of_class = cv2.compare(ink_labels, cls.code, cv2.CMP_EQ)
             if f < 1.0:
                 of_class = cv2.resize(of_class, (canvas.shape[1], canvas.shape[0]), interpolation=cv2.INTER_AREA)
-            canvas[of_class > 0] = bgr
-    canvas[mask] = WALL_BGR
+            here = of_class > 0
+            kept, left_out = here & mask, here & ~mask
+            # Ink left out of the map: its class colour, pale; ink in the map at its class's height: full colour.
+            canvas[left_out] = (0.45 * np.asarray(bgr) + 0.55 * canvas[left_out]).astype(np.uint8)
+            canvas[kept] = bgr
+            walls &= ~here
+    canvas[walls] = WALL_BGR
     uv = pixel_to_map.inverse(wall_points_xy) - np.asarray(crop_offset_px, dtype=np.float64)
     px = np.floor(uv * f).astype(np.int64)
     h, w = canvas.shape[:2]
