@@ -8,6 +8,7 @@ validator, so a changed value would keep its raw type (a string where an enum be
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any, TypeVar
 
@@ -88,3 +89,14 @@ def ros_topic(name: str) -> str:
     if not _TOPIC.fullmatch(name):
         raise ParameterError(f"expected a ROS topic name such as /points_raw, got {name!r}")
     return name
+
+
+def finite_numbers(words: list[str], n: int) -> list[float] | None:
+    """``n`` words read as finite numbers, or None when there are not ``n`` of them or one is not a finite number
+    (the caller says what it expected, in its own terms)."""
+    try:
+        values = [float(w) for w in words]
+    except ValueError:
+        return None
+    return values if len(values) == n and all(math.isfinite(v) for v in values) else None
+

@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +13,7 @@ import typer
 from pydantic import BaseModel
 
 from plan2pcd.errors import ParameterError
+from plan2pcd.validation import finite_numbers
 
 SCALE = "Scale and placement"
 INK = "Finding the walls"
@@ -36,12 +36,8 @@ def help_default(model: type[BaseModel], name: str, text: str) -> str:
 
 def floats(text: str, n: int, what: str) -> list[float]:
     """``n`` finite numbers separated by commas or spaces, or a :class:`ParameterError` naming ``what``."""
-    parts = text.replace(",", " ").split()
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        values = []
-    if len(values) != n or not all(math.isfinite(v) for v in values):
+    values = finite_numbers(text.replace(",", " ").split(), n)
+    if values is None:
         raise ParameterError(f"expected {what}, got {text!r}")
     return values
 

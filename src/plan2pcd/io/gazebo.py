@@ -30,6 +30,7 @@ import numpy.typing as npt
 from plan2pcd.errors import InputError
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy
 from plan2pcd.modes import GazeboGeometry
+from plan2pcd.validation import finite_numbers
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -190,11 +191,8 @@ def _floats(el: ET.Element | None, n: int, where: str, default: Sequence[float])
     if el is None or not (el.text or "").strip():
         return list(default)
     parts = (el.text or "").split()
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        vals = []
-    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+    vals = finite_numbers(parts, n)
+    if vals is None:
         raise InputError(f"{where}: expected {n} numbers in <{el.tag}>, got {' '.join(parts)!r}")
     return vals
 

@@ -15,6 +15,7 @@ from pypcd4 import Encoding, PointCloud
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.io.outputs import write_atomic
 from plan2pcd.modes import PcdEncoding
+from plan2pcd.validation import finite_numbers
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -198,11 +199,8 @@ def _viewpoint(path: Path, header: dict[str, str]) -> str:
     text = header.get("VIEWPOINT", "")
     if not text:
         return "0 0 0 1 0 0 0"
-    try:
-        values = [float(v) for v in text.split()]
-    except ValueError:
-        values = []
-    if len(values) != 7 or not all(np.isfinite(values)):
+    values = finite_numbers(text.split(), 7)
+    if values is None:
         raise InputError(f"{path}: expected VIEWPOINT of seven numbers (tx ty tz qw qx qy qz), got {text[:60]!r}")
     return " ".join(repr(v) for v in values)
 
