@@ -38,6 +38,22 @@ class NeighborSearch(str, Enum):
     DIRECT1 = "direct1"  # the point's voxel only (ndt_omp DIRECT1)
 
 
+class Judge(str, Enum):
+    """Whose NDT, and whose rules, decide a match."""
+
+    PCL = "pcl"  # PCL 1.13's NormalDistributionsTransform (the paper's and Autoware.AI's)
+    AUTOWARE = "autoware"  # Autoware Universe's ndt_scan_matcher: tier4 ndt_omp's multigrid NDT and its checks
+
+
+class CovarianceEstimation(str, Enum):
+    """How Autoware's ndt_scan_matcher estimates the covariance of a pose (``covariance_estimation_type``)."""
+
+    FIXED = "fixed"  # output_pose_covariance as configured
+    LAPLACE = "laplace"  # minus the inverse of the Hessian's x, y block
+    MULTI_NDT = "multi_ndt"  # the spread of alignments started from offsets around the result
+    MULTI_NDT_SCORE = "multi_ndt_score"  # the offsets weighted by a softmax of their NVTL
+
+
 class UpAxis(str, Enum):
     """The axis that points up in a scan or mesh file."""
 

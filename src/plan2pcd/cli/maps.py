@@ -12,7 +12,7 @@ from plan2pcd.cli.app import app
 from plan2pcd.cli.options import default_of, print_json
 from plan2pcd.errors import ParameterError
 from plan2pcd.localization.config import NdtConfig
-from plan2pcd.modes import LengthUnit, NeighborSearch, UpAxis
+from plan2pcd.modes import Judge, LengthUnit, NeighborSearch, UpAxis
 
 
 @app.command()
@@ -23,10 +23,22 @@ def match(
         str, typer.Option(help="Initial pose of the sensor in the map: x,y,z,roll,pitch,yaw (or x,y,yaw).")
     ] = "0,0,0,0,0,0",
     deg: Annotated[bool, typer.Option("--deg", help="Angles of --init in degrees (default: radians).")] = False,
-    resolution: Annotated[float, typer.Option(help="Map voxel side, metres.")] = default_of(NdtConfig, "resolution_m"),
-    leaf: Annotated[float, typer.Option(help="Scan voxel grid filter, metres (0: off).")] = default_of(
-        NdtConfig, "leaf_m"
-    ),
+    judge: Annotated[
+        Judge, typer.Option(help="Whose NDT: PCL 1.13's, or Autoware Universe's (tier4 ndt_omp's multigrid NDT "
+                                 "and ndt_scan_matcher's acceptance rules).")
+    ] = Judge.PCL,
+    resolution: Annotated[
+        float | None, typer.Option(help="Map voxel side, metres [default: 1.0; 2.0 with --judge autoware].")
+    ] = None,
+    leaf: Annotated[
+        float | None,
+        typer.Option(help="Scan voxel grid filter, metres, 0: off [default: 2.0; 0 with --judge autoware].")
+    ] = None,
+    preprocess: Annotated[
+        bool, typer.Option("--preprocess", help="--judge autoware: filter the scan as autoware_launch does (crop "
+                                                "box, 3.0 m voxel grid, 1,500 random points) and skip it under "
+                                                "required_distance (10 m).")
+    ] = False,
     step_size: Annotated[float, typer.Option(help="Largest Newton step (More-Thuente line search).")] = default_of(
         NdtConfig, "step_size"
     ),
@@ -53,17 +65,26 @@ def match(
     search_radius: Annotated[float, typer.Option(help="--search-initial: x and y within this of --init, m.")] = 2.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
-    """Align a scan to a map by NDT (PCL's algorithm) and print the pose, TP, NVTL and iterations."""
+    """Align a scan to a map by NDT (PCL's, or Autoware Universe's with --judge autoware) and print the pose, TP,
+    NVTL and iterations."""
     from plan2pcd.geometry.transforms import parse_pose
     from plan2pcd.localization.matcher import match_files
 
     config = NdtConfig.create(
         resolution_m=resolution, leaf_m=leaf, step_size=step_size, trans_epsilon=trans_epsilon,
         max_iterations=max_iterations, outlier_ratio=outlier_ratio, search=search, min_range_m=min_range,
-        max_range_m=max_range, threads=threads,
+        max_range_m=max_range, threads=threads, judge=judge,
     )  # fmt: skip
+    if preprocess and judge != Judge.AUTOWARE:
+        raise ParameterError("--preprocess is Autoware's sensor preprocessing: expected --judge autoware, got "
+                             f"--judge {judge.value}")  # fmt: skip
     found = None
-    if search_initial:
+    verdict = None
+    if judge == Judge.AUTOWARE and not search_initial:
+        from plan2pcd.localization.judge import autoware_match_files
+
+        result, verdict = autoware_match_files(map_pcd, scan_pcd, parse_pose(init, degrees=deg), config, preprocess)
+    elif search_initial:
         from plan2pcd.io.pcd import read_pcd
         from plan2pcd.localization.initial import search_initial as search_around
         from plan2pcd.localization.matcher import NdtMatcher
@@ -75,6 +96,8 @@ def match(
     else:
         result = match_files(map_pcd, scan_pcd, parse_pose(init, degrees=deg), config)
     data = result.to_dict()
+    if verdict is not None:
+        data["autoware"] = verdict.to_dict()
     if found is not None:
         data["search_initial"] = {"particles": found.particles, "best_nvtl": found.best.nvtl}
     if json_out:
@@ -98,7 +121,10 @@ def match(
         "converged" if data["converged"] else "stopped at max iterations" if data["hit_max_iterations"] else "stopped"
     )
     table.add_row("iterations", f"{data['iterations']} ({stop})")
-    table.add_row("scan points", f"{data['scan_points_used']:,} after the {leaf:g} m filter")
+    filtered = "Autoware's preprocessing" if preprocess else f"the {config.leaf_m:g} m filter"
+    table.add_row("scan points", f"{data['scan_points_used']:,} after {filtered}")
+    if verdict is not None:
+        table.add_row("autoware", "accepted" if verdict.accepted else f"rejected: {verdict.reason}")
     table.add_row("time", f"{data['elapsed_ms']:.1f} ms align, {data['filter_ms']:.1f} ms filter")
     Console().print(table)
 

@@ -21,6 +21,8 @@ from plan2pcd.localization.config import NdtConfig
 from plan2pcd.localization.ndt import (
     _SEARCH_CODE,
     PARALLEL_POINTS_PER_THREAD,
+    STYLE_NDT_OMP,
+    STYLE_PCL,
     VoxelGaussians,
     available_cores,
     busy_cores,
@@ -35,7 +37,7 @@ from plan2pcd.localization.ndt import (
     voxel_filter,
     voxel_gaussians,
 )
-from plan2pcd.modes import NeighborSearch
+from plan2pcd.modes import Judge, NeighborSearch
 
 FloatArray = npt.NDArray[np.float64]
 Vector6 = npt.NDArray[np.float64]
@@ -72,6 +74,8 @@ class NdtResult:
     history: list[float] = field(default_factory=list)  # score after each iteration
     points_with_voxel: int = 0  # scan points with a map voxel at the result (0: the scan missed the map)
     threads: int = 1  # threads that evaluated the score (NdtConfig.threads)
+    hessian: FloatArray = field(default_factory=lambda: np.zeros((6, 6)))  # of the score at the result
+    positions: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))  # the start, then after each iteration
 
     def to_dict(self) -> dict[str, Any]:
 
@@ -115,12 +119,23 @@ def prepare_scan(scan_points: npt.ArrayLike, config: NdtConfig) -> FloatArray:
 
 
 def _p_from_matrix(t: FloatArray) -> Vector6:
-    # Angles (a, b, c) with R = Rx(a) Ry(b) Rz(c), b in [-pi/2, pi/2].
-    r = t[:3, :3]
-    b = math.asin(max(-1.0, min(1.0, r[0, 2])))
-    a = math.atan2(-r[1, 2], r[2, 2])
-    c = math.atan2(-r[0, 1], r[0, 0])
-    return np.array([t[0, 3], t[1, 3], t[2, 3], a, b, c])
+    # The parameters PCL and ndt_omp start from: the translation and Eigen's eulerAngles(0, 1, 2) of the
+    # guess's rotation (R = Rx(a) Ry(b) Rz(c), with a in [0, pi]), computed in float as they are from a
+    # Matrix4f. Written out (Eigen 3.4's EulerAngles.h, Graphics Gems IV) because the angle ranges it picks
+    # decide where the small-angle terms of the derivatives apply, and so the path of the iterations.
+    m = t[:3, :3].astype(np.float32).astype(np.float64)
+    f32 = np.float32
+    a = float(f32(math.atan2(m[1, 2], m[2, 2])))
+    c2 = float(f32(math.hypot(m[0, 0], m[0, 1])))
+    if a > 0:
+        a = float(f32(a - math.pi))
+        b = math.atan2(-m[0, 2], -c2)
+    else:
+        b = math.atan2(-m[0, 2], c2)
+    s1, c1 = float(f32(math.sin(a))), float(f32(math.cos(a)))
+    c = math.atan2(s1 * m[2, 0] - c1 * m[1, 0], c1 * m[1, 1] - s1 * m[2, 1])
+    xyz = t[:3, 3].astype(np.float32).astype(np.float64)
+    return np.array([xyz[0], xyz[1], xyz[2], -a, -float(f32(b)), -float(f32(c))])
 
 
 class NdtMatcher:
@@ -130,9 +145,12 @@ class NdtMatcher:
         self.config = config or NdtConfig()
         start_threads()
         t0 = time.perf_counter()
+        autoware = self.config.judge == Judge.AUTOWARE
         self.voxels: VoxelGaussians = voxel_gaussians(
-            map_points, self.config.resolution_m, self.config.min_points_per_voxel, self.config.min_eigen_ratio
-        )
+            map_points, self.config.resolution_m, self.config.min_points_per_voxel, self.config.min_eigen_ratio,
+            "ndt_omp" if autoware else "pcl",
+        )  # fmt: skip
+        self._style = STYLE_NDT_OMP if autoware else STYLE_PCL
         self.build_ms = (time.perf_counter() - t0) * 1e3
         self.d1, self.d2 = gauss_constants(self.config.resolution_m, self.config.outlier_ratio)
         self._mode = _SEARCH_CODE[NeighborSearch(self.config.search)]
@@ -164,7 +182,7 @@ class NdtMatcher:
         return NdtResult(
             result["T"], converged, result["iterations"], result["score"] / len(src), final.nvtl, result["score"],
             result["covariance"], (t2 - t1) * 1e3, (t1 - t0) * 1e3, len(src), result["hit_max"], result["history"],
-            final.points_with_voxel, result["threads"],
+            final.points_with_voxel, result["threads"], result["hessian"], result["positions"],
         )  # fmt: skip
 
     def threads_for(self, points: int) -> int:
@@ -192,9 +210,9 @@ class NdtMatcher:
         cfg = self.config
         threads = self.threads_for(len(src))
         with numba_threads(threads):
-            p, score, hess, iterations, converged, hit_max, history = newton_align(
+            p, score, hess, iterations, converged, hit_max, history, path = newton_align(
                 src, _p_from_matrix(T_map_sensor_start), self.d1, self.d2, self._mode, self._grid, cfg.step_size,
-                cfg.trans_epsilon, cfg.max_iterations, threads > 1,
+                cfg.trans_epsilon, cfg.max_iterations, threads > 1, self._style,
             )  # fmt: skip
         with np.errstate(all="ignore"):
             try:
@@ -204,6 +222,7 @@ class NdtMatcher:
         return {
             "T": matrix_from_p(p), "converged": bool(converged), "iterations": int(iterations), "score": float(score),
             "covariance": cov, "hit_max": bool(hit_max), "history": [float(h) for h in history], "threads": threads,
+            "hessian": hess, "positions": np.ascontiguousarray(path[:, :3]),
         }  # fmt: skip
 
 

@@ -254,11 +254,28 @@ def _voxel_sums(
     return keys[:used].copy(), count, sums, outer, c32
 
 
+VOXEL_STYLES = ("pcl", "ndt_omp")
+
+
 def voxel_gaussians(
-    points: npt.ArrayLike, resolution: float, min_points: int = 6, min_eigen_ratio: float = 0.01
+    points: npt.ArrayLike,
+    resolution: float,
+    min_points: int = 6,
+    min_eigen_ratio: float = 0.01,
+    style: str = "pcl",
 ) -> VoxelGaussians:
-    """PCL's ``VoxelGridCovariance`` over the map: mean and covariance of each voxel with at least
-    ``min_points`` points; eigenvalues below ``min_eigen_ratio`` times the largest are raised to it."""
+    """The map's voxel Gaussians: mean and covariance of each voxel with at least ``min_points`` points;
+    eigenvalues below ``min_eigen_ratio`` times the largest are raised to it.
+
+    ``style`` ``"pcl"``: PCL 1.13's ``VoxelGridCovariance``, the sample covariance ``(sum x x^T - sum x
+    mean^T) / (n - 1)``. ``"ndt_omp"``: tier4 ndt_omp's ``MultiVoxelGridCovariance`` (Autoware Universe),
+    whose sum of outer products starts from the identity instead of zero (its ``Leaf`` is built so), giving
+    ``((I + sum x x^T - 2 sum x mean^T) / n + mean mean^T) (n - 1) / n``: wider Gaussians than PCL's, the
+    more so the fewer the points. Either way a voxel whose covariance is invalid (PCL: an eigenvalue below
+    -1e-12, or the largest not positive; ndt_omp: below 0) stays searchable with a zero inverse covariance,
+    as both keep it: a point near it scores ``-d1`` there, with no gradient."""
+    if style not in VOXEL_STYLES:
+        raise ParameterError(f"voxel style must be one of {', '.join(VOXEL_STYLES)}, got {style!r}")
     if not resolution > 0 or not math.isfinite(resolution):
         raise ParameterError(f"NDT resolution must be a positive number of metres, got {resolution}")
     pts = check_points(points, "the map")
@@ -281,9 +298,10 @@ def voxel_gaussians(
             f"no voxel of the map holds {min_points} points at resolution {resolution:g} m "
             f"(the map has {len(pts)} points): use a coarser resolution or a denser map"
         )
-    which, means, covs, icovs, centroids = _finalize_voxels(order, count, sums, outer6, c32, min_points,
-                                                            float(min_eigen_ratio))  # fmt: skip
-    if len(which) == 0:
+    which, means, covs, icovs, centroids = _finalize_voxels(
+        order, count, sums, outer6, c32, min_points, float(min_eigen_ratio), VOXEL_STYLES.index(style)
+    )
+    if len(which) == 0 or not np.any(icovs.reshape(len(icovs), -1).any(axis=1)):
         raise InputError(f"every voxel of the map is degenerate at resolution {resolution:g} m (all points equal)")
     keys = keys[which]
     if slot.size:  # the table of the grid again, now to the voxels kept
@@ -370,11 +388,14 @@ def _finalize_voxels(
     c32: npt.NDArray[np.float32],
     min_points: int,
     min_ratio: float,
+    style: int,
 ) -> tuple[npt.NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray]:
-    # PCL's VoxelGridCovariance, per voxel of at least min_points points, visited in `order`: the mean, the
-    # sample covariance, its eigen decomposition, the two smaller eigenvalues raised to min_ratio times the
-    # largest (the middle one only if the smallest was), the inverse, and the float centroid. A voxel with
-    # eigenvalues negative beyond Eigen's dummy precision (1e-12), all zero, or no finite inverse is dropped.
+    # Per voxel of at least min_points points, visited in `order`: the mean, the covariance (style 0: PCL's
+    # sample covariance; 1: ndt_omp's, from sums that start at the identity), its eigen decomposition, the two
+    # smaller eigenvalues raised to min_ratio times the largest (the middle one only if the smallest was), the
+    # inverse, and the float centroid. A voxel with an invalid eigenvalue (style 0: below Eigen's -1e-12 dummy
+    # precision, style 1: below 0; or the largest not positive) keeps a zero inverse, as PCL and ndt_omp leave
+    # it; one whose inverse is not finite gets NaN (the kernels count it as found and score nothing there).
     # Returns the voxels kept: their indices into the inputs, means, covariances, inverses and centroids.
     v = order.shape[0]
     which = np.empty(v, dtype=np.int64)
@@ -387,6 +408,7 @@ def _finalize_voxels(
     evals = np.empty(3)
     evecs = np.empty((3, 3))
     idx = ((0, 1, 2), (1, 3, 4), (2, 4, 5))
+    bound = -1e-12 if style == 0 else 0.0
     out = 0
     for j in range(v):
         k = order[j]
@@ -397,9 +419,21 @@ def _finalize_voxels(
             mean[a] = sums[k, a] / n
         for a in range(3):
             for b in range(3):
-                c[a, b] = (outer6[k, idx[a][b]] - sums[k, a] * mean[b]) / (n - 1.0)
+                if style == 0:
+                    c[a, b] = (outer6[k, idx[a][b]] - sums[k, a] * mean[b]) / (n - 1.0)
+                else:
+                    o = outer6[k, idx[a][b]] + (1.0 if a == b else 0.0)
+                    c[a, b] = ((o - 2.0 * sums[k, a] * mean[b]) / n + mean[a] * mean[b]) * ((n - 1.0) / n)
+        n32 = np.float32(count[k])
+        for a in range(3):
+            means[out, a] = mean[a]
+            centroids[out, a] = np.float64(c32[k, a] / n32)  # the float centroid, summed and divided in float
+        which[out] = k
         _eigh3(c, evals, evecs)
-        if evals[0] < -1e-12 or evals[1] < -1e-12 or evals[2] <= 0:
+        if evals[0] < bound or evals[1] < bound or evals[2] <= 0:
+            covs[out] = c
+            icovs[out] = 0.0
+            out += 1
             continue
         floor = min_ratio * evals[2]
         if evals[0] < floor:
@@ -425,23 +459,18 @@ def _finalize_voxels(
             + c[0, 1] * (c[1, 2] * c[2, 0] - c[1, 0] * c[2, 2])
             + c[0, 2] * (c[1, 0] * c[2, 1] - c[1, 1] * c[2, 0])
         )
-        if not det > 0:
-            continue
         inv = (i00 / det, i01 / det, i02 / det, i11 / det, i12 / det, i22 / det)
-        finite = True
+        finite = det > 0
         for x in inv:
             finite &= math.isfinite(x)
-        if not finite:
-            continue
         covs[out] = c
+        if not finite:
+            icovs[out] = np.nan
+            out += 1
+            continue
         icovs[out, 0, 0], icovs[out, 0, 1], icovs[out, 0, 2] = inv[0], inv[1], inv[2]
         icovs[out, 1, 0], icovs[out, 1, 1], icovs[out, 1, 2] = inv[1], inv[3], inv[4]
         icovs[out, 2, 0], icovs[out, 2, 1], icovs[out, 2, 2] = inv[2], inv[4], inv[5]
-        n32 = np.float32(count[k])
-        for a in range(3):
-            means[out, a] = mean[a]
-            centroids[out, a] = np.float64(c32[k, a] / n32)  # PCL's centroid, summed and divided in float
-        which[out] = k
         out += 1
     return which[:out].copy(), means[:out].copy(), covs[:out].copy(), icovs[:out].copy(), centroids[:out].copy()
 
@@ -673,8 +702,10 @@ def _chunk_terms(
                 if cx * cx + cy * cy + cz * cz >= res2:
                     continue
             hits += 1
-            e0, e1, e2 = qx - means[v, 0], qy - means[v, 1], qz - means[v, 2]
             a00, a01, a02 = inv_covs[v, 0, 0], inv_covs[v, 0, 1], inv_covs[v, 0, 2]
+            if a00 != a00:  # a voxel without a finite inverse: found, scoring nothing
+                continue
+            e0, e1, e2 = qx - means[v, 0], qy - means[v, 1], qz - means[v, 2]
             a11, a12, a22 = inv_covs[v, 1, 1], inv_covs[v, 1, 2], inv_covs[v, 2, 2]
             w0 = a00 * e0 + a01 * e1 + a02 * e2
             w1 = a01 * e0 + a11 * e1 + a12 * e2
@@ -867,6 +898,9 @@ def score_terms(
     return score, grad, hess, best, found
 
 
+STYLE_PCL, STYLE_NDT_OMP = 0, 1  # newton_align's control flow: PCL's NDT, or ndt_omp's multigrid NDT
+
+
 @numba.njit(cache=True)
 def newton_align(
     src: FloatArray,
@@ -879,13 +913,21 @@ def newton_align(
     trans_epsilon: float,
     max_iterations: int,
     parallel: bool,
-) -> tuple[FloatArray, float, FloatArray, int, bool, bool, FloatArray]:
-    """PCL's computeTransformation from parameters ``p0``: (parameters, score, Hessian, iterations, converged,
-    stopped by max_iterations, score after each iteration). It stops when a step is shorter than
-    ``trans_epsilon`` (never after the first), as ndt_omp and Autoware do. ``parallel``: as in
-    :func:`score_terms`."""
+    style: int,
+) -> tuple[FloatArray, float, FloatArray, int, bool, bool, FloatArray, FloatArray]:
+    """Newton's method from parameters ``p0``: (parameters, score, Hessian, iterations, converged, stopped by
+    max_iterations, score after each iteration, parameters before the first and after each iteration).
+
+    ``style`` :data:`STYLE_PCL`: PCL's computeTransformation with the More-Thuente line search; it stops when a
+    step is shorter than ``trans_epsilon`` (never after the first), as pclomp's NDT and Autoware.AI do.
+    :data:`STYLE_NDT_OMP`: tier4 ndt_omp's ``MultiGridNormalDistributionsTransform`` as Autoware Universe runs
+    it (``use_line_search`` false): each step is the Newton step's length clamped to [``trans_epsilon`` / 2,
+    ``step_size``], and it stops after any iteration whose step is shorter than ``trans_epsilon``.
+    ``parallel``: as in :func:`score_terms`."""
     p = p0.copy()
     history = np.zeros(max_iterations)
+    path = np.zeros((max_iterations + 1, 6))
+    path[0] = p
     score, grad, hess, _, _ = score_terms(src, matrix_from_p(p), p, _DERIVATIVES, d1, d2, mode, grid, parallel)
     iterations, converged, hit_max = 0, False, False
     while True:
@@ -898,18 +940,22 @@ def newton_align(
             break
         direction = delta / norm
         step, score, grad, hess, direction = _more_thuente(
-            src, p, direction, norm, step_size, trans_epsilon / 2, score, grad, hess, d1, d2, mode, grid, parallel
-        )
+            src, p, direction, norm, step_size, trans_epsilon / 2, score, grad, hess, d1, d2, mode, grid, parallel,
+            style == STYLE_PCL,
+        )  # fmt: skip
         p = p + direction * step
         history[iterations] = score
         iterations += 1
-        if iterations > 1 and abs(step) < trans_epsilon:
+        path[iterations] = p
+        first = iterations == 1 and style == STYLE_PCL
+        if not first and abs(step) < trans_epsilon:
             converged = True
-            break
+            if style == STYLE_PCL or iterations < max_iterations:
+                break
         if iterations >= max_iterations:
             hit_max = True
             break
-    return p, score, hess, iterations, converged, hit_max, history[:iterations].copy()
+    return p, score, hess, iterations, converged, hit_max, history[:iterations].copy(), path[: iterations + 1].copy()
 
 
 @numba.njit(cache=True)
@@ -940,8 +986,10 @@ def _more_thuente(
     mode: int,
     grid: tuple,  # type: ignore[type-arg]
     parallel: bool,
+    line_search: bool,
 ) -> tuple[float, float, FloatArray, FloatArray, FloatArray]:
-    # PCL's computeStepLengthMT (More and Thuente 1994), on phi(a) = -score(x + a * step_dir).
+    # PCL's computeStepLengthMT (More and Thuente 1994), on phi(a) = -score(x + a * step_dir). Without
+    # `line_search` (ndt_omp's use_line_search false) the first trial, the clamped Newton step, is taken.
     phi_0 = -score
     d_phi_0 = -(grad * step_dir).sum()
     if d_phi_0 >= 0:
@@ -963,6 +1011,8 @@ def _more_thuente(
     psi_t = _psi(a_t, phi_t, phi_0, d_phi_0, mu)
     d_psi_t = _dpsi(d_phi_t, d_phi_0, mu)
     step_iterations = 0
+    if not line_search:
+        return a_t, score, grad, hess, step_dir
     while not interval_converged and step_iterations < max_step_iterations and (psi_t > 0 or d_phi_t > -nu * d_phi_0):
         if open_interval:
             a_t = _trial_value(a_l, f_l, g_l, a_u, f_u, g_u, a_t, psi_t, d_psi_t)
