@@ -133,3 +133,16 @@ def test_a_folder_or_a_device_is_not_a_pcd_file(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not a regular file"):
         read_pcd(Path("/dev/null"))
 
+
+
+def test_compressed_data_padded_with_zeros_reads_as_pcl_reads_it(tmp_path: Path) -> None:
+    # PCL's tutorial scans end in zeros after the compressed data (the writer mapped whole pages); PCL reads
+    # them, so must this. Other bytes there are still an error.
+    raw = encode_pcd(golden_points(), PcdEncoding.BINARY_COMPRESSED)
+    padded = tmp_path / "padded.pcd"
+    padded.write_bytes(raw + b"\x00" * 3911)
+    np.testing.assert_array_equal(read_pcd(padded).points, read_pcd(DATA / "golden_binary_compressed.pcd").points)
+    junk = tmp_path / "junk.pcd"
+    junk.write_bytes(raw + b"\x00\x00x")
+    with pytest.raises(InputError, match="truncated or corrupt"):
+        read_pcd(junk)

@@ -105,5 +105,9 @@ def transform_points(t: Matrix4, points: npt.NDArray[np.float64]) -> npt.NDArray
 def pose_error(t_est: Matrix4, t_true: Matrix4) -> tuple[float, float]:
     """Translation (metres) and rotation (degrees) of ``inv(t_true) @ t_est``."""
     d = np.linalg.inv(t_true) @ t_est
-    angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(d[:3, :3]) - 1.0) / 2.0))))
+    r = d[:3, :3]
+    # atan2 of the rotation's sine and cosine: acos of the cosine alone loses small angles (a float rotation
+    # off by 1e-7 read as 0.014 degrees).
+    sine = math.hypot(r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]) / 2.0
+    angle = math.degrees(math.atan2(sine, (np.trace(r) - 1.0) / 2.0))
     return float(np.linalg.norm(d[:3, 3])), angle

@@ -165,11 +165,16 @@ def _data(path: Path, header: dict[str, str], offset: int, points: int, point_si
         with path.open("rb") as f:
             f.seek(offset)
             sizes = f.read(8)
-        if len(sizes) < 8:
-            raise InputError(f"{path}: binary_compressed data without its sizes (truncated)")
-        compressed, raw = np.frombuffer(sizes, dtype="<u4").tolist()
+            if len(sizes) < 8:
+                raise InputError(f"{path}: binary_compressed data without its sizes (truncated)")
+            compressed, raw = np.frombuffer(sizes, dtype="<u4").tolist()
+            # Zeros after the compressed data are padding, as the writer of PCL's tutorial files left it (the
+            # file mapped in whole pages); PCL reads past them, and so does this. Anything else there is not.
+            f.seek(offset + 8 + compressed)
+            padding = f.read(1 << 16) if data_bytes > 8 + compressed else b""
         want = points * point_size
-        if raw != want or data_bytes != 8 + compressed:
+        padded = 0 < len(padding) == data_bytes - 8 - compressed and not padding.strip(b"\0")
+        if raw != want or (data_bytes != 8 + compressed and not padded):
             raise InputError(
                 f"{path}: the header declares {points:,} points ({want:,} bytes); the compressed data says "
                 f"{raw:,} bytes in {compressed:,}, and the file holds {data_bytes - 8:,} (truncated or corrupt)"
