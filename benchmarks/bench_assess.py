@@ -1,11 +1,12 @@
 """Benchmark: ``plan2pcd assess`` on the bundled factory, in one process and on a Dask cluster.
 
 The sample factory built with ``--walls survey`` at gap 0.2 m; ``assess_map`` with the defaults (places every 2 m,
-4 headings, 2 starts each, 0.3 m and 3 degrees off). Printed: the time in one process with NDT's score on one
+4 headings, 2 starts each, 0.3 m and 3 degrees off), or ``--spacing`` and ``--judge`` as given (the target: at most
+60 s for places every 1 m, 4 headings, on 2 cores). Printed: the time in one process with NDT's score on one
 thread (the reference) and on all cores, and on a Dask ``LocalCluster`` of ``--workers`` processes of one thread
 each (its start timed apart); per start; and whether the cluster's cells are the same as one process's.
 
-Run: ``.venv/bin/python benchmarks/bench_assess.py [--workers 2]``.
+Run: ``.venv/bin/python benchmarks/bench_assess.py [--workers 2] [--spacing 2.0] [--judge pcl]``.
 """
 
 from __future__ import annotations
@@ -26,21 +27,23 @@ from plan2pcd.sample import write_sample
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--spacing", type=float, default=2.0)
+    ap.add_argument("--judge", choices=("pcl", "autoware"), default="pcl")
     args = ap.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
         write_sample(tmp)
         res = build_map(load_recipe(Path(tmp) / "factory_recipe.yaml").with_options(walls="survey"))
-        run(res, args.workers)
+        run(res, args.workers, AssessConfig(spacing_m=args.spacing, judge=args.judge))
 
 
-def run(res: Any, workers: int) -> None:
+def run(res: Any, workers: int, cfg: AssessConfig) -> None:
     from distributed import LocalCluster
 
-    cfg = AssessConfig()
     xy, model = floor_places(res.recipe, cfg.spacing_m, cfg.clearance_m)
     starts = len(xy) * cfg.headings * cfg.trials
-    print(f"factory survey map: {len(res.points):,} points; {len(xy)} places, {starts:,} starts")
+    print(f"factory survey map: {len(res.points):,} points; {len(xy)} places every {cfg.spacing_m:g} m, "
+          f"{starts:,} starts; judge {cfg.judge}")  # fmt: skip
     times = {}
     for threads in (1, 0):
         t0 = time.perf_counter()

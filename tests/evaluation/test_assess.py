@@ -84,3 +84,30 @@ def test_bad_configs() -> None:
         AssessConfig(trials=0)
     with pytest.raises(ParameterError, match="finite"):
         AssessConfig(drift_m=math.nan)
+
+
+def test_autoware_judge_and_the_initial_pose_search(site: tuple[Path, object]) -> None:
+    _, res = site
+    cfg = AssessConfig(spacing_m=4.0, headings=1, trials=1, seed=2, judge="autoware", initial_particles=12)
+    a = assess_map(res.points, res.recipe, config=cfg)  # type: ignore[attr-defined]
+    s = a.summary()
+    assert s["judge"] == "autoware" and a.judge == "autoware"
+    assert all(c.initial_found in (0.0, 1.0) for c in a.cells)
+    assert s["initial_pose_found"] == pytest.approx(np.mean([c.initial_found for c in a.cells]), abs=1e-4)
+    assert s["skipped_starts"] == sum(c.skipped for c in a.cells)
+    # Autoware's covariance is raised to its fixed 0.0225 m^2 along the vehicle's axes, so each trace is at least
+    # 0.045 and no ellipse's major axis is under 0.15 m.
+    majors = [c.ellipse_m[0] for c in a.cells if math.isfinite(c.ellipse_m[0])]
+    assert majors and min(majors) >= math.sqrt(0.0225) - 1e-6
+    assert any(c.passes for c in a.cells)
+
+
+def test_a_map_off_the_drawing_is_refused_with_both_extents(site: tuple[Path, object]) -> None:
+    from plan2pcd.errors import InputError
+
+    _, res = site
+    far = res.points + np.array([500.0, 0.0, 0.0])  # type: ignore[attr-defined]
+    with pytest.raises(InputError, match=r"do not overlap: the map spans x 500\.\d\.\.5\d\d\.\d.*drawing's walls x"):
+        assess_map(far, res.recipe, config=AssessConfig(spacing_m=4.0, headings=1, trials=1))  # type: ignore[attr-defined]
+    with pytest.raises(ParameterError, match="judge pcl or autoware"):
+        AssessConfig(judge="gicp")

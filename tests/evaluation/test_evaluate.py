@@ -140,3 +140,45 @@ def test_earlier_results_are_kept_without_force(run: Run) -> None:
     assert (out / "summary.json").read_bytes() == before
     with pytest.raises(OutputError, match="got a file"):
         evaluate_maps([rep.lidar_map], rep.output, out / "summary.md", ground_truth=rep.ground_truth)
+
+
+def test_autoware_judge_skips_near_scans_and_localizes_the_rest(run: Run, tmp_path: Path) -> None:
+    from plan2pcd.io.recordings import read_scans
+    from plan2pcd.localization.config import AutowareRules, NdtConfig
+    from plan2pcd.localization.judge import preprocess
+
+    rep = run["rep"]
+    assert rep.lidar_map is not None
+    cfg = NdtConfig.create(judge="autoware")  # resolution 2.0: at 1.0 no point can score the NVTL threshold 2.3
+    with pytest.raises(ParameterError, match="cannot be met at resolution 1 m"):
+        evaluate_maps([rep.lidar_map], rep.output, tmp_path / "one", ground_truth=rep.ground_truth,
+                      config=NdtConfig.create(judge="autoware", resolution_m=1.0), plots=False)  # fmt: skip
+    ev = evaluate_maps([rep.lidar_map], rep.output, tmp_path / "all", ground_truth=rep.ground_truth, config=cfg,
+                       names=["lidar"], autoware=AutowareRules(required_distance_m=0.0, voxel_leaf_m=1.0),
+                       plots=False)  # fmt: skip
+    s = ev.summary[0]
+    assert s["skipped"] == 0 and s["failures"] == 0 and s["error_m_median"] < 0.05
+    # Autoware's 10 m: the scans whose farthest point (after its preprocessing) is nearer are skipped, no others.
+    rules = AutowareRules()
+    near = [float(np.linalg.norm(preprocess(p.astype(np.float64), rules, seed=k), axis=1).max()) < 10.0
+            for k, (_, p) in enumerate(read_scans(rep.output, None))]  # fmt: skip
+    ev = evaluate_maps([rep.lidar_map], rep.output, tmp_path / "ten", ground_truth=rep.ground_truth, config=cfg,
+                       names=["lidar"], plots=False)  # fmt: skip
+    assert [f.skipped for f in ev.frames["lidar"]] == near and any(near)
+    assert all(f.failed for f in ev.frames["lidar"] if f.skipped)
+
+
+def test_dask_evaluation_gives_the_same_frames(run: Run, tmp_path: Path) -> None:
+    from dataclasses import asdict, replace
+
+    from distributed import LocalCluster
+
+    rep = run["rep"]
+    assert rep.lidar_map is not None
+    here = evaluate_maps([rep.lidar_map], rep.output, tmp_path / "here", ground_truth=rep.ground_truth,
+                         names=["lidar"], plots=False)  # fmt: skip
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        there = evaluate_maps([rep.lidar_map], rep.output, tmp_path / "there", ground_truth=rep.ground_truth,
+                              names=["lidar"], plots=False, scheduler=cluster.scheduler_address)  # fmt: skip
+    same = [asdict(replace(f, ms=0.0)) for f in here.frames["lidar"]]
+    assert [asdict(replace(f, ms=0.0)) for f in there.frames["lidar"]] == same

@@ -95,7 +95,7 @@ def test_autoware_judge_aligns_and_accepts(hall: tuple[np.ndarray, np.ndarray, n
     assert len(result.positions) == result.iterations + 1
     np.testing.assert_allclose(result.positions[0], start[:3, 3], atol=1e-6)
     # The same scan with a threshold it cannot meet: aligned, not published, and the verdict says why.
-    strict = AutowareRules(nvtl_threshold=4.5)
+    strict = AutowareRules(nvtl_threshold=4.1)
     _, refused = autoware_align(matcher, scan, start, strict, seed=0)
     assert not refused.accepted and "score" in refused.reason
 
@@ -118,7 +118,7 @@ def test_autoware_steps_without_line_search_and_stops_on_the_first_short_step(
 
 def test_required_distance_skips_a_small_room(tmp_path: Path) -> None:
     points, scan, truth = _site(tmp_path, ROOM, (300, 250), (3.0, 2.5))
-    matcher = NdtMatcher(points, NdtConfig.create(judge="autoware", resolution_m=1.0))
+    matcher = NdtMatcher(points, NdtConfig.create(judge="autoware"))
     result, verdict = autoware_align(matcher, scan, truth)
     assert result is None and verdict.skipped and verdict.max_distance_m < 10.0
     assert "required_distance" in verdict.reason
@@ -163,7 +163,8 @@ def test_covariance_estimates(hall: tuple[np.ndarray, np.ndarray, np.ndarray]) -
     for kind in (CovarianceEstimation.MULTI_NDT, CovarianceEstimation.MULTI_NDT_SCORE):
         cov = estimate_covariance(matcher, result, src, AutowareRules(covariance=kind))
         assert np.all(np.isfinite(cov)) and np.allclose(cov, cov.T)
-        assert np.linalg.eigvalsh(cov).min() >= 0.0225 * 0.999  # raised to the fixed variances at least
+        along = rot.T @ cov @ rot  # raised to the fixed variances along the vehicle's axes at least
+        assert along[0, 0] >= 0.0225 - 1e-8 and along[1, 1] >= 0.0225 - 1e-8
 
 
 def test_cli_judges(tmp_path: Path, capsys: pytest.CaptureFixture[str],

@@ -10,9 +10,10 @@ import typer
 
 from plan2pcd.cli.app import app, experiment_app
 from plan2pcd.cli.options import default_of, floats, parse_pair, print_json, progress_console
+from plan2pcd.errors import ParameterError
 from plan2pcd.evaluation.rules import FailureRules
 from plan2pcd.localization.config import NdtConfig
-from plan2pcd.modes import RecordingFormat, WallMode
+from plan2pcd.modes import Judge, RecordingFormat, WallMode
 
 RULES = FailureRules()  # the defaults shown and taken by --min-tp, --max-jump, --max-error
 
@@ -71,11 +72,24 @@ def evaluate(
     topic: Annotated[str | None, typer.Option(help="PointCloud2 topic [default: the only one].")] = None,
     ground_truth: Annotated[Path | None, typer.Option(help="True sensor poses, TUM format.")] = None,
     init: Annotated[str | None, typer.Option(help="Initial pose x,y,yaw (deg) [default: the first true pose].")] = None,
-    resolution: Annotated[float, typer.Option(help="NDT voxel side, metres.")] = default_of(NdtConfig, "resolution_m"),
-    leaf: Annotated[float, typer.Option(help="Scan voxel grid filter, metres.")] = default_of(NdtConfig, "leaf_m"),
+    judge: Annotated[
+        Judge, typer.Option(help="Whose NDT and rules: PCL's (a failure by --min-tp and --max-jump), or Autoware "
+                                 "Universe's ndt_scan_matcher (its preprocessing, required_distance, NVTL 2.3).")
+    ] = Judge.PCL,
+    resolution: Annotated[
+        float | None, typer.Option(help="NDT voxel side, metres [default: 1.0; 2.0 with --judge autoware].")
+    ] = None,
+    leaf: Annotated[
+        float | None, typer.Option(help="Scan voxel grid filter, metres [default: 2.0; --judge autoware "
+                                        "preprocesses as autoware_launch does instead].")
+    ] = None,
     threads: Annotated[
         int, typer.Option(help="Threads of the NDT kernel (0: as many as pay for the scan's size).")
     ] = default_of(NdtConfig, "threads"),
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask: 'local' (a cluster of this machine's cores) or tcp://HOST:8786, one "
+                                      "task per map [default: one process].")
+    ] = None,
     min_tp: Annotated[float, typer.Option(help="A frame with a lower TP is a failure.")] = RULES.min_tp,
     max_jump: Annotated[
         float, typer.Option(help="A result this far (m) from its prediction is a failure.")
@@ -87,12 +101,16 @@ def evaluate(
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite earlier results in --out.")] = False,
 ) -> None:
-    """Localize every scan of a recording on each map, as Autoware's ndt_matching does; tables and plots."""
+    """Localize every scan of a recording on each map, as Autoware's ndt_matching does (or, with --judge autoware,
+    Autoware Universe's ndt_scan_matcher); tables and plots."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from plan2pcd.evaluation.sequence import evaluate_maps, parse_init, summary_table
 
-    cfg = NdtConfig.create(resolution_m=resolution, leaf_m=leaf, threads=threads)
+    if judge == Judge.AUTOWARE and leaf is not None:
+        raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
+                             f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
+    cfg = NdtConfig.create(resolution_m=resolution, leaf_m=leaf, threads=threads, judge=judge)
     rules = FailureRules(min_tp=min_tp, max_jump_m=max_jump, max_error_m=max_error)
     console = progress_console(quiet)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
@@ -106,7 +124,7 @@ def evaluate(
 
         ev = evaluate_maps(maps, scans, out, topic=topic, ground_truth=ground_truth,
                            T_map_sensor_init=parse_init(init) if init else None, config=cfg, rules=rules,
-                           progress=on, force=force)  # fmt: skip
+                           progress=on, force=force, scheduler=scheduler)  # fmt: skip
     if json_out:
         print_json(ev.to_dict())
         return
@@ -198,8 +216,21 @@ def assess(
     drift: Annotated[float, typer.Option(help="Each start this far off the truth, m: the drift to survive.")] = 0.3,
     drift_deg: Annotated[float, typer.Option(help="... and turned by this much, degrees.")] = 3.0,
     max_error: Annotated[float, typer.Option(help="A start passes within this of the truth, metres.")] = 0.1,
+    judge: Annotated[
+        Judge, typer.Option(help="Whose NDT and rules pass a start: PCL's (converged within the limit), or "
+                                 "Autoware Universe's ndt_scan_matcher (preprocessing, required_distance, NVTL 2.3).")
+    ] = Judge.PCL,
     resolution: Annotated[float, typer.Option(help="NDT voxel side, metres.")] = 2.0,
-    leaf: Annotated[float, typer.Option(help="The scans' voxel grid filter, metres.")] = 1.0,
+    leaf: Annotated[
+        float | None, typer.Option(help="The scans' voxel grid filter, metres [default: 1.0; --judge autoware "
+                                        "preprocesses as autoware_launch does instead].")
+    ] = None,
+    initial_particles: Annotated[
+        int, typer.Option(help="Also try the initial pose search at each place with this many particles (0: off).")
+    ] = 0,
+    initial_radius: Annotated[
+        float, typer.Option(help="... within this radius, metres, from a guess half of it off, any heading.")
+    ] = 2.0,
     seed: Annotated[int, typer.Option(help="Seed of the simulated scans and starts.")] = 0,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask: 'local' (a cluster of this machine's cores) or tcp://HOST:8786 "
@@ -215,9 +246,14 @@ def assess(
     from plan2pcd.recipe.model import load_recipe
     from plan2pcd.simulation.scene import load_scene
 
+    if judge == Judge.AUTOWARE and leaf is not None:
+        raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
+                             f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
     rec = load_recipe(drawing)
     cfg = AssessConfig(spacing_m=spacing, headings=headings, trials=trials, drift_m=drift, drift_deg=drift_deg,
-                       max_error_m=max_error, resolution_m=resolution, leaf_m=leaf, seed=seed)  # fmt: skip
+                       max_error_m=max_error, resolution_m=resolution, leaf_m=1.0 if leaf is None else leaf,
+                       seed=seed, judge=judge.value, initial_particles=initial_particles,
+                       initial_radius_m=initial_radius)  # fmt: skip
     a = assess_map(read_pcd(map_pcd).points, rec, load_scene(scene) if scene else None, cfg, scheduler)
     write_assessment(out, a, rec, force)
     s = a.summary()
@@ -226,6 +262,11 @@ def assess(
         return
     typer.echo(f"{s['share_localized']:.0%} of {s['cells']} places localize ({s['passes']} of {s['starts']} starts "
                f"{drift:g} m / {drift_deg:g} deg off ended within {max_error:g} m); {out}/heatmap.png")
+    if s["skipped_starts"]:
+        typer.echo(f"  {s['skipped_starts']} starts skipped: the scan nearer than Autoware's required_distance")
+    if s["initial_pose_found"] is not None:
+        typer.echo(f"  initial pose search from {initial_radius / 2:g} m off, any heading: found at "
+                   f"{s['initial_pose_found']:.0%} of the places")  # fmt: skip
     for w in s["worst"]:
         typer.echo(f"  ({w['x']:g}, {w['y']:g}) m: {w['pass_rate']:.0%} pass, median error "
                    f"{w['error_m_median']:.3f} m: {w['advice']}")

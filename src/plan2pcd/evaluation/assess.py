@@ -8,7 +8,13 @@ aligns it to the map from ``trials`` starts ``drift_m`` and ``drift_deg`` off th
 direction): the odometry drift the robot must survive.
 
 A start **passes** when NDT converged within the iteration limit and ends within ``max_error_m`` and
-``max_error_deg`` of the truth. Per cell: the pass rate, the median and worst error, the mean TP and NVTL, and the
+``max_error_deg`` of the truth. With ``judge`` ``"autoware"`` the scan goes through Autoware Universe's
+ndt_scan_matcher instead (:mod:`plan2pcd.localization.judge`): autoware_launch's preprocessing (``leaf_m`` does
+not apply), ``required_distance`` (a skipped scan fails), ndt_omp's multigrid NDT, and a start passes when
+Autoware would publish the pose (NVTL above 2.3, iterations below the limit) and it lies within the error limits;
+the ellipse is Autoware's Laplace estimate. With ``initial_particles`` each place also tries the initial pose
+search (``ndt_align_srv``'s random and TPE particles) from a guess ``initial_radius_m`` / 2 off with any
+heading. Per cell: the pass rate, the median and worst error, the mean TP and NVTL, and the
 covariance ellipse of the position (the x, y block of the inverse of the negated Hessian at the result, averaged
 over the cell's passing starts: its long axis is a corridor's weak direction). A cell **localizes** when at least
 ``cell_pass`` of its starts pass; the summary is the share of cells (of the floor) that do, the worst cells, and
@@ -60,8 +66,11 @@ class AssessConfig:
     max_error_deg: float = 1.0
     cell_pass: float = 0.9  # a cell localizes when this share of its starts pass
     resolution_m: float = 2.0  # NDT's voxel side (Autoware's ndt_scan_matcher default) ...
-    leaf_m: float = 1.0  # ... and the scan's voxel grid filter
+    leaf_m: float = 1.0  # ... and the scan's voxel grid filter (judge pcl; autoware preprocesses as Autoware does)
     seed: int = 0
+    judge: str = "pcl"  # pcl: PCL's NDT and the rule above; autoware: ndt_scan_matcher's NDT, preprocessing, rules
+    initial_particles: int = 0  # > 0: per place, the initial pose search from a rough guess, with this many ...
+    initial_radius_m: float = 2.0  # ... particles within this radius (the guess lies half of it off, any yaw)
 
     def __post_init__(self) -> None:
         checks = [(self.spacing_m > 0, "spacing_m > 0"), (self.clearance_m >= 0, "clearance_m >= 0"),
@@ -69,9 +78,13 @@ class AssessConfig:
                   (self.drift_m >= 0 and self.drift_deg >= 0, "a drift >= 0"),
                   (self.max_error_m > 0 and self.max_error_deg > 0, "positive error limits"),
                   (0 < self.cell_pass <= 1, "cell_pass in (0, 1]"),
-                  (self.resolution_m > 0 and self.leaf_m > 0, "a positive resolution and leaf")]  # fmt: skip
+                  (self.resolution_m > 0 and self.leaf_m > 0, "a positive resolution and leaf"),
+                  (self.judge in ("pcl", "autoware"), "judge pcl or autoware"),
+                  (self.initial_particles >= 0 and self.initial_radius_m > 0, "initial_particles >= 0 and a "
+                                                                              "positive initial_radius_m")]  # fmt: skip
+        numbers = [v for v in asdict(self).values() if not isinstance(v, str)]
         for ok, what in checks:
-            if not (ok and all(math.isfinite(v) for v in asdict(self).values())):
+            if not (ok and all(math.isfinite(v) for v in numbers)):
                 raise ParameterError(f"expected {what} (and finite values), got {asdict(self)}")
 
 
@@ -89,6 +102,8 @@ class Cell:
     nvtl_mean: float
     scan_points: int  # the scans' points, on average
     ellipse_m: tuple[float, float, float]  # 1-sigma semi-axes (major, minor) in metres, major axis angle (deg)
+    skipped: int = 0  # starts not matched at all (autoware: the scan nearer than required_distance)
+    initial_found: float = math.nan  # 1: the initial pose search found the pose from a rough guess, 0: not; nan: off
 
     @property
     def pass_rate(self) -> float:
@@ -124,6 +139,9 @@ class Assessment:
     def advice(self, c: Cell) -> str:
         """What would help at a cell that does not localize."""
         major, minor, angle = c.ellipse_m
+        if c.skipped and c.skipped >= c.starts / 2:
+            return ("Autoware skips these scans: nothing lies 10 m away (sensor_points.required_distance); lower it "
+                    "for this site, or let another localizer take over here")  # fmt: skip
         if c.scan_points < 500:
             return "little in LiDAR range: a tablet scan of what stands there (plan2pcd merge)"
         if minor > 0 and major / minor > 3:
@@ -142,19 +160,28 @@ class Assessment:
             "worst": [{"x": round(c.x, 2), "y": round(c.y, 2), "pass_rate": round(c.pass_rate, 3),
                        "error_m_median": round(c.error_m_median, 4), "advice": self.advice(c)}
                       for c in self.worst() if not self.localizes(c)],
-            "not_localized": len(bad), **self.figures,
+            "not_localized": len(bad), "skipped_starts": sum(c.skipped for c in self.cells),
+            "initial_pose_found": self.initial_found_share(), **self.figures,
         }  # fmt: skip
+
+    def initial_found_share(self) -> float | None:
+        """The share of places where the initial pose search found the pose (None: it was not run)."""
+        runs = [c.initial_found for c in self.cells if not math.isnan(c.initial_found)]
+        return round(sum(runs) / len(runs), 4) if runs else None
 
     def to_csv(self) -> str:
         out = io.StringIO()
         cols = ["x", "y", "starts", "passes", "pass_rate", "error_m_median", "error_m_max", "tp_mean", "nvtl_mean",
-                "scan_points", "ellipse_major_m", "ellipse_minor_m", "ellipse_angle_deg", "localizes"]
+                "scan_points", "ellipse_major_m", "ellipse_minor_m", "ellipse_angle_deg", "skipped", "initial_found",
+                "localizes"]
         w = csv.writer(out, lineterminator="\n")
         w.writerow(cols)
         for c in self.cells:
             w.writerow([f"{c.x:.3f}", f"{c.y:.3f}", c.starts, c.passes, f"{c.pass_rate:.4f}", f"{c.error_m_median:.5f}",
                         f"{c.error_m_max:.5f}", f"{c.tp_mean:.5f}", f"{c.nvtl_mean:.5f}", c.scan_points,
-                        *(f"{v:.5f}" for v in c.ellipse_m), int(self.localizes(c))])  # fmt: skip
+                        *(f"{v:.5f}" for v in c.ellipse_m), c.skipped,
+                        "" if math.isnan(c.initial_found) else int(c.initial_found),
+                        int(self.localizes(c))])  # fmt: skip
         return out.getvalue()
 
     def to_geojson(self) -> dict[str, Any]:
@@ -194,24 +221,36 @@ def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, c
                  indices: Sequence[int], threads: int = 0) -> list[Cell]:  # fmt: skip
     """The cells ``indices`` of the places ``xy``: their scans simulated in ``model``, aligned to the map (NDT's
     score on ``threads`` threads, 0: all cores; the result does not depend on it)."""
-    from plan2pcd.localization.config import NdtConfig
+    from plan2pcd.localization.config import AutowareRules, NdtConfig
     from plan2pcd.localization.matcher import NdtMatcher
+    from plan2pcd.modes import CovarianceEstimation
     from plan2pcd.simulation.lidar import VLP16
     from plan2pcd.simulation.raycast import Raycaster
 
-    matcher = NdtMatcher(map_points, NdtConfig(resolution_m=config.resolution_m, leaf_m=config.leaf_m,
-                                               threads=threads))  # fmt: skip
+    autoware = config.judge == "autoware"
+    if autoware:
+        from plan2pcd.localization.judge import autoware_align
+
+        # Autoware's rules, with the Laplace estimate of the covariance: its fixed default shows no direction.
+        rules = AutowareRules(covariance=CovarianceEstimation.LAPLACE)
+        ndt = NdtConfig.create(judge="autoware", resolution_m=config.resolution_m, threads=threads)
+    else:
+        ndt = NdtConfig(resolution_m=config.resolution_m, leaf_m=config.leaf_m, threads=threads)
+    matcher = NdtMatcher(map_points, ndt)
     rc = Raycaster(model, VLP16)
     out = []
     for i in indices:
         rng = np.random.default_rng([config.seed, int(i)])
         x, y = (float(v) for v in xy[i])
-        errors, tps, nvtls, npts, covs, passes = [], [], [], [], [], 0
+        errors, tps, nvtls, npts, covs, passes, skipped = [], [], [], [], [], 0, 0
+        first_scan, first_truth = None, None
         for h in range(config.headings):
             yaw = 2 * math.pi * h / config.headings + rng.uniform(0, 2 * math.pi / config.headings)
             truth = matrix_from_xyzrpy(x, y, VLP16.mount_height_m, 0, 0, yaw)
             scan = rc.scan(truth, rng)
             npts.append(len(scan))
+            if first_scan is None:
+                first_scan, first_truth = scan, truth
             for _ in range(config.trials):
                 a = rng.uniform(-math.pi, math.pi)
                 off = matrix_from_xyzrpy(config.drift_m * math.cos(a), config.drift_m * math.sin(a), 0, 0, 0,
@@ -219,21 +258,50 @@ def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, c
                 if len(scan) < 10:
                     errors.append(math.inf)
                     continue
-                res = matcher.align(scan, truth @ off)
+                if autoware:
+                    res, verdict = autoware_align(matcher, scan, truth @ off, rules, seed=rng)
+                    if res is None:
+                        skipped += 1
+                        errors.append(math.inf)
+                        continue
+                    accepted = verdict.accepted
+                    cov = np.array(verdict.covariance_xy)
+                else:
+                    res = matcher.align(scan, truth @ off)
+                    accepted = res.converged and not res.hit_max_iterations
+                    cov = res.covariance[:2, :2]
                 dt, dr = pose_error(res.T_map_sensor, truth)
                 errors.append(dt)
                 tps.append(res.transformation_probability)
                 nvtls.append(res.nvtl)
-                ok = res.converged and not res.hit_max_iterations and dt <= config.max_error_m and \
-                    dr <= config.max_error_deg  # fmt: skip
-                if ok:
+                if accepted and dt <= config.max_error_m and dr <= config.max_error_deg:
                     passes += 1
-                    covs.append(res.covariance[:2, :2])
+                    covs.append(cov)
+        found = math.nan
+        if config.initial_particles > 0 and first_scan is not None and len(first_scan) >= 10:
+            found = _initial_found(matcher, first_scan, first_truth, config, rng)
         e = np.array(errors)
         out.append(Cell(x, y, len(errors), passes, float(np.median(e)), float(e.max()),
                         float(np.mean(tps)) if tps else 0.0, float(np.mean(nvtls)) if nvtls else 0.0,
-                        int(np.mean(npts)), _ellipse(covs)))  # fmt: skip
+                        int(np.mean(npts)), _ellipse(covs), skipped, found))  # fmt: skip
     return out
+
+
+def _initial_found(matcher: Any, scan: FloatArray, truth: Any, config: AssessConfig, rng: np.random.Generator
+                   ) -> float:  # fmt: skip
+    """1.0 when the initial pose search (random, then TPE particles; the best NVTL wins) finds ``truth`` within
+    the error limits from a guess half its radius off in a random direction, with a random heading; else 0.0."""
+    from plan2pcd.localization.initial import search_initial
+
+    a = rng.uniform(-math.pi, math.pi)
+    r = config.initial_radius_m / 2
+    guess = matrix_from_xyzrpy(truth[0, 3] + r * math.cos(a), truth[1, 3] + r * math.sin(a), truth[2, 3], 0, 0,
+                               rng.uniform(-math.pi, math.pi))  # fmt: skip
+    n = config.initial_particles
+    best = search_initial(matcher, scan, guess, particles=n, startup=max(1, n // 2), radius_m=config.initial_radius_m,
+                          seed=int(rng.integers(2**31))).best  # fmt: skip
+    dt, dr = pose_error(best.T_map_sensor, truth)
+    return 1.0 if dt <= config.max_error_m and dr <= config.max_error_deg else 0.0
 
 
 def _ellipse(covs: list[FloatArray]) -> tuple[float, float, float]:
@@ -257,7 +325,13 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | No
     pts = np.asarray(map_points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] < 3 or len(pts) < 10:
         raise InputError(f"expected a map of at least 10 points (x, y, z), got an array of shape {pts.shape}")
+    if cfg.judge == "autoware":
+        from plan2pcd.localization.config import AutowareRules, NdtConfig
+        from plan2pcd.localization.judge import check_threshold
+
+        check_threshold(NdtConfig.create(judge="autoware", resolution_m=cfg.resolution_m), AutowareRules())
     xy, drawn = floor_places(recipe, cfg.spacing_m, cfg.clearance_m)
+    _check_overlap(pts, xy, drawn[0])
     model: Model | Scene = scene if scene is not None else drawn
     idx = list(range(len(xy)))
     if scheduler is None:
@@ -265,8 +339,24 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | No
     else:
         cells = _distributed(pts, model, xy, cfg, idx, scheduler, chunks)
     truth = "the scene" if scene is not None else "the drawing's extruded walls"
-    return Assessment(cells, cfg, figures={"places": len(xy), "truth": truth, "map_walls": recipe.sampling.walls.value},
-                      walls=recipe.sampling.walls.value)  # fmt: skip
+    walls = recipe.sampling.walls.value
+    return Assessment(cells, cfg, judge=cfg.judge, walls=walls,
+                      figures={"places": len(xy), "truth": truth, "map_walls": walls})  # fmt: skip
+
+
+def _check_overlap(map_points: FloatArray, places: FloatArray, walls: FloatArray) -> None:
+    """An error naming both extents when the map and the drawing's floor do not overlap (another origin or
+    scale): otherwise every place would fail for a reason that is not the map's."""
+    lo, hi = map_points[:, :2].min(axis=0), map_points[:, :2].max(axis=0)
+    inside = ((places >= lo) & (places <= hi)).all(axis=1).mean()
+    if inside < 0.5:
+        dlo, dhi = walls[:, :2].min(axis=0), walls[:, :2].max(axis=0)
+        raise InputError(
+            f"the map and the drawing do not overlap: the map spans x {lo[0]:.1f}..{hi[0]:.1f}, "
+            f"y {lo[1]:.1f}..{hi[1]:.1f} m, the drawing's walls x {dlo[0]:.1f}..{dhi[0]:.1f}, "
+            f"y {dlo[1]:.1f}..{dhi[1]:.1f} m ({inside:.0%} of its places inside the map): expected the recipe the "
+            "map was built from (the map.yaml beside it)"
+        )
 
 
 @contextmanager

@@ -26,8 +26,9 @@ from plan2pcd.io.figures import pyplot, write_figure
 from plan2pcd.io.outputs import check_results_folder, make_folder, write_atomic
 from plan2pcd.io.pcd import read_pcd
 from plan2pcd.io.recordings import read_scans, read_tum
-from plan2pcd.localization.config import NdtConfig
+from plan2pcd.localization.config import AutowareRules, NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher, prepare_scan
+from plan2pcd.modes import Judge
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -52,6 +53,7 @@ class Frame:
     error_xy_m: float
     error_deg: float
     failed: bool
+    skipped: bool = False  # autoware judge: not matched (required_distance); the pose is the prediction
 
 
 def interpolate_poses(stamps: FloatArray, poses: Sequence[FloatArray], at: FloatArray) -> list[FloatArray]:
@@ -86,15 +88,36 @@ def localize_sequence(
     rules: FailureRules = FailureRules(),
     name: str = "map",
     progress: Callable[[int], None] | None = None,
+    autoware: AutowareRules | None = None,
 ) -> list[Frame]:
     """Localize prepared scans (``matcher.prepare_scan``) one after the other, predicting each initial guess
-    from the last two results (constant velocity, as ndt_matching)."""
+    from the last two results (constant velocity, as ndt_matching).
+
+    A failure: TP under ``rules.min_tp``, a result farther than ``rules.max_jump_m`` from its prediction, or
+    (with ``truth``) an error over ``rules.max_error_m``. With a matcher of the autoware judge the first two are
+    ndt_scan_matcher's own instead (:func:`plan2pcd.localization.judge.autoware_align` with ``autoware``, on
+    scans already preprocessed): a pose Autoware would not publish fails, and a skipped scan (required_distance)
+    fails and leaves the prediction as the pose."""
+    from plan2pcd.localization.judge import autoware_align
+
+    judge_autoware = matcher.config.judge == Judge.AUTOWARE
     frames: list[Frame] = []
     prev: FloatArray | None = None
     cur = T_map_sensor_init
     for k, scan in enumerate(scans):
         guess = cur if prev is None else cur @ (np.linalg.inv(prev) @ cur)
-        res = matcher.align(scan, guess)
+        accepted = True
+        if judge_autoware:
+            found, verdict = autoware_align(matcher, scan, guess, autoware, preprocessing=False)
+            if found is None:
+                frames.append(_skipped_frame(name, k, float(stamps[k]), guess, truth[k] if truth else None))
+                prev, cur = cur, guess
+                if progress is not None:
+                    progress(k)
+                continue
+            res, accepted = found, verdict.accepted
+        else:
+            res = matcher.align(scan, guess)
         t = res.T_map_sensor
         x, y, z, _, _, yaw = xyzrpy_from_matrix(t)
         jump = float(np.linalg.norm(t[:3, 3] - guess[:3, 3]))
@@ -102,7 +125,10 @@ def localize_sequence(
         if truth is not None:
             err_t, err_r = pose_error(t, truth[k])
             err_xy = float(np.hypot(*(t[:2, 3] - truth[k][:2, 3])))
-        failed = res.transformation_probability < rules.min_tp or jump > rules.max_jump_m
+        if judge_autoware:
+            failed = not accepted
+        else:
+            failed = res.transformation_probability < rules.min_tp or jump > rules.max_jump_m
         if truth is not None:
             failed = failed or err_t > rules.max_error_m
         frames.append(
@@ -113,6 +139,16 @@ def localize_sequence(
         if progress is not None:
             progress(k)
     return frames
+
+
+def _skipped_frame(name: str, k: int, stamp: float, guess: FloatArray, truth: FloatArray | None) -> Frame:
+    x, y, z, _, _, yaw = xyzrpy_from_matrix(guess)
+    err_t = err_r = err_xy = float("nan")
+    if truth is not None:
+        err_t, err_r = pose_error(guess, truth)
+        err_xy = float(np.hypot(*(guess[:2, 3] - truth[:2, 3])))
+    return Frame(name, k, stamp, x, y, z, math.degrees(yaw), 0.0, 0.0, 0, False, 0.0, err_t, err_xy, err_r, True,
+                 True)  # fmt: skip
 
 
 def summarize(frames: Sequence[Frame], wall_s: float) -> dict[str, Any]:
@@ -130,6 +166,7 @@ def summarize(frames: Sequence[Frame], wall_s: float) -> dict[str, Any]:
         "tp_mean": float(tp.mean()), "tp_min": float(tp.min()),
         "nvtl_mean": float(nvtl.mean()), "nvtl_min": float(nvtl.min()),
         "failures": int(failed.sum()),
+        "skipped": int(sum(f.skipped for f in frames)),
         "recoveries": recoveries,
         "frames_per_s": len(frames) / wall_s if wall_s > 0 else float("nan"),
         "align_ms_median": float(np.median([f.ms for f in frames])),
@@ -195,11 +232,18 @@ def evaluate_maps(
     progress: Callable[[str, int, int], None] | None = None,
     plots: bool = True,
     force: bool = False,
+    autoware: AutowareRules | None = None,
+    scheduler: str | None = None,
 ) -> Evaluation:
     """Localize every scan on each map and write per-frame CSV/JSON, ``summary.md``/``summary.json`` and plots
     into ``out_dir``. Every input is read and checked first (each map, the scans, the ground truth), so that a
     bad one stops the run before anything is written; then each map's results are written as soon as it is
-    done. A folder of earlier results is overwritten only with ``force``."""
+    done. A folder of earlier results is overwritten only with ``force``.
+
+    With ``config.judge`` autoware every scan is first preprocessed as autoware_launch does (``autoware``'s
+    rules; each scan's random downsampling seeded by its index) and judged by ndt_scan_matcher's rules.
+    ``scheduler`` (``"local"`` or a Dask scheduler's address) localizes the maps in parallel, one Dask task per
+    map; the frames are the same as in one process."""
 
     if not maps:
         raise ParameterError("expected at least one --map")
@@ -214,28 +258,67 @@ def evaluate_maps(
     clouds = [read_pcd(Path(path)).points for path in maps]
     for path, points in zip(maps, clouds, strict=True):
         check_extent(points, str(path))
+    if cfg.judge == Judge.AUTOWARE:
+        from plan2pcd.localization.judge import check_threshold
+
+        check_threshold(cfg, autoware or AutowareRules())
     matchers = [NdtMatcher(points, cfg) for points in clouds]  # an empty or far-flung map is refused here
     stamps, raw, truth = load_sequence(Path(scans_path), topic, ground_truth)
     if T_map_sensor_init is None:
         if truth is None:
             raise ParameterError("expected an initial pose (--init x,y,yaw) or ground truth to start from")
         T_map_sensor_init = truth[0]
-    prepared = [prepare_scan(s.astype(np.float64), cfg) for s in raw]  # the same for every map
+    if cfg.judge == Judge.AUTOWARE:
+        from plan2pcd.localization.judge import preprocess
+
+        aw = autoware or AutowareRules()
+        prepared = [prepare_scan(preprocess(s.astype(np.float64), aw, seed=k), cfg) for k, s in enumerate(raw)]
+    else:
+        prepared = [prepare_scan(s.astype(np.float64), cfg) for s in raw]  # the same for every map
     make_folder(out_dir, parents=True)
     frames: dict[str, list[Frame]] = {}
     summary: list[dict[str, Any]] = []
-    for name, matcher in zip(labels, matchers, strict=True):
-        t0 = time.perf_counter()
-        n = len(prepared)
-        cb = (lambda k, name=name, n=n: progress(name, k + 1, n)) if progress is not None else None
-        fr = localize_sequence(matcher, prepared, stamps, T_map_sensor_init, truth, rules, name, cb)
-        frames[name] = fr
-        summary.append(summarize(fr, time.perf_counter() - t0))
-        _write_frames(out_dir / f"frames_{name}", fr)
-        _write_summary(out_dir, summary, cfg, rules)
+    if scheduler is not None:
+        from plan2pcd.evaluation.assess import dask_client
+
+        with dask_client(scheduler) as client:
+            shared = client.scatter([prepared, stamps, T_map_sensor_init, truth], broadcast=True)
+            futures = [client.submit(_timed_sequence, clouds[i], cfg, *shared, rules, name, autoware, pure=False)
+                       for i, name in enumerate(labels)]  # fmt: skip
+            for name, future in zip(labels, futures, strict=True):
+                fr, wall = future.result()
+                if progress is not None:
+                    progress(name, len(prepared), len(prepared))
+                frames[name] = fr
+                summary.append(summarize(fr, wall))
+                _write_frames(out_dir / f"frames_{name}", fr)
+                _write_summary(out_dir, summary, cfg, rules)
+    else:
+        for name, matcher in zip(labels, matchers, strict=True):
+            t0 = time.perf_counter()
+            n = len(prepared)
+            cb = (lambda k, name=name, n=n: progress(name, k + 1, n)) if progress is not None else None
+            fr = localize_sequence(matcher, prepared, stamps, T_map_sensor_init, truth, rules, name, cb, autoware)
+            frames[name] = fr
+            summary.append(summarize(fr, time.perf_counter() - t0))
+            _write_frames(out_dir / f"frames_{name}", fr)
+            _write_summary(out_dir, summary, cfg, rules)
     if plots:
         plot_results(frames, out_dir, dict(zip(labels, clouds, strict=True)))
     return Evaluation(frames, summary, out_dir)
+
+
+def _timed_sequence(points: FloatArray, cfg: NdtConfig, scans: Sequence[FloatArray], stamps: FloatArray,
+                    init: FloatArray, truth: Sequence[FloatArray] | None, rules: FailureRules, name: str,
+                    autoware: AutowareRules | None) -> tuple[list[Frame], float]:  # fmt: skip
+    """One map's sequence in a Dask worker: (frames, seconds). The matcher is built there, from the points."""
+    from plan2pcd.localization.ndt import start_threads
+
+    start_threads()
+    matcher = NdtMatcher(points, cfg.model_copy(update={"threads": 1}))
+    t0 = time.perf_counter()
+    frames = localize_sequence(matcher, scans, stamps, init, truth, rules, name, None, autoware)
+    return frames, time.perf_counter() - t0
 
 
 def _write_frames(stem: Path, frames: Sequence[Frame]) -> None:

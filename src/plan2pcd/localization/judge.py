@@ -33,13 +33,13 @@ from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.io.pcd import read_pcd
 from plan2pcd.localization.config import AutowareRules, NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher, NdtResult
-from plan2pcd.localization.ndt import check_points, voxel_filter
+from plan2pcd.localization.ndt import check_points, gauss_constants, voxel_filter
 from plan2pcd.modes import CovarianceEstimation, Judge
 
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["AutowareVerdict", "autoware_align", "autoware_match_files", "count_oscillation", "estimate_covariance",
-           "preprocess"]  # fmt: skip
+__all__ = ["AutowareVerdict", "autoware_align", "autoware_match_files", "check_threshold", "count_oscillation",
+           "estimate_covariance", "preprocess"]  # fmt: skip
 
 OSCILLATION_COSINE = -0.9  # ndt_scan_matcher's inversion_vector_threshold
 
@@ -166,6 +166,18 @@ def estimate_covariance(matcher: NdtMatcher, result: NdtResult, scan: FloatArray
     return np.asarray(rot @ base @ rot.T)
 
 
+def check_threshold(config: NdtConfig, rules: AutowareRules) -> None:
+    """An error when the NVTL threshold is out of reach at the config's resolution: a point's NVTL is at most
+    ``-d1`` (2.22 at 1.0 m, 4.20 at Autoware's 2.0 m), so above it no pose would ever be published."""
+    best = -gauss_constants(config.resolution_m, config.outlier_ratio)[0]
+    if rules.converged_param == "nvtl" and rules.nvtl_threshold >= best:
+        raise ParameterError(
+            f"Autoware's NVTL threshold {rules.nvtl_threshold:g} cannot be met at resolution "
+            f"{config.resolution_m:g} m: no point scores more than {best:.2f} there; expected resolution 2.0 "
+            "(ndt_scan_matcher's) or a lower nvtl_threshold"
+        )
+
+
 def autoware_align(
     matcher: NdtMatcher,
     scan_points: npt.ArrayLike,
@@ -180,6 +192,7 @@ def autoware_align(
         raise ParameterError("expected a matcher with judge autoware (NdtConfig(judge='autoware')), got judge "
                              f"{Judge(matcher.config.judge).value}")  # fmt: skip
     rules = rules or AutowareRules()
+    check_threshold(matcher.config, rules)
     pts = preprocess(scan_points, rules, seed) if preprocessing else check_points(scan_points, "the scan")
     scan = matcher.prepare_scan(pts)
     far = float(np.sqrt((scan * scan).sum(axis=1)).max())
