@@ -88,3 +88,19 @@ def test_an_interrupted_experiment_leaves_nothing_partial(
         assert (out / "summary.md").read_text() == "earlier\n"
     else:
         assert not out.exists()
+
+
+def test_paper_experiment_on_dask_gives_the_same_frames(tmp_path: Path) -> None:
+    from distributed import LocalCluster
+
+    from plan2pcd.evaluation.experiment import paper_experiment
+
+    def frames(res: object) -> list[dict[str, object]]:
+        keep = ("map", "frames", "tp_mean", "nvtl_mean", "failures", "error_m_median", "error_m_max")
+        return [{k: s[k] for k in keep} for s in res.summary]  # type: ignore[attr-defined]
+
+    here = paper_experiment(tmp_path / "here", repetitions=1, dwell_s=0.5, speed_m_s=3.0, gaps=(0.4, 0.2))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        there = paper_experiment(tmp_path / "there", repetitions=1, dwell_s=0.5, speed_m_s=3.0, gaps=(0.4, 0.2),
+                                 scheduler=cluster.scheduler_address)  # fmt: skip
+    assert frames(there) == frames(here)

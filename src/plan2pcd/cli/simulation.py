@@ -138,6 +138,10 @@ def experiment_paper(
     repetitions: Annotated[int, typer.Option(help="Runs of the test-point drive (different noise).")] = 5,
     dwell: Annotated[float, typer.Option(help="Seconds at each test point.")] = 10.0,
     seed: Annotated[int, typer.Option(help="Seed of the first run.")] = 0,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask: 'local' (a cluster of this machine's cores) or tcp://HOST:8786, one "
+                                      "task per run and map [default: one process].")
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite earlier results in --out.")] = False,
@@ -150,7 +154,8 @@ def experiment_paper(
     console = progress_console(quiet)
     with console.status("experiment") as status:
         res = paper_experiment(out, repetitions=repetitions, dwell_s=dwell, seed=seed,
-                               progress=lambda text: status.update(text), force=force)  # fmt: skip
+                               progress=lambda text: status.update(text), force=force,
+                               scheduler=scheduler)  # fmt: skip
     if json_out:
         print_json(res.to_dict())
         return

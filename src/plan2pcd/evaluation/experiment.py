@@ -23,7 +23,14 @@ import numpy.typing as npt
 from plan2pcd.edits.merging import merge_points
 from plan2pcd.errors import ParameterError
 from plan2pcd.evaluation.rules import FailureRules
-from plan2pcd.evaluation.sequence import Frame, localize_sequence, plot_results, summarize, summary_table
+from plan2pcd.evaluation.sequence import (
+    Frame,
+    localize_sequence,
+    plot_results,
+    summarize,
+    summary_table,
+    timed_sequence,
+)
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy, transform_points
 from plan2pcd.io.outputs import check_results_folder, staged_outputs, write_atomic
 from plan2pcd.io.pcd import write_pcd
@@ -132,9 +139,11 @@ def paper_experiment(
     rules: FailureRules = FailureRules(),
     progress: Callable[[str], None] | None = None,
     force: bool = False,
+    scheduler: str | None = None,
 ) -> PaperResult:
     """Run the experiment and write maps, per-frame results, tables and the Fig. 12 panels into ``out_dir``
-    (a folder of earlier results only with ``force``)."""
+    (a folder of earlier results only with ``force``). ``scheduler`` (``"local"`` or a Dask scheduler's
+    address) localizes each run on each map as one Dask task; the frames are the same as in one process."""
 
     t_start = time.perf_counter()
     if repetitions < 1:
@@ -153,7 +162,8 @@ def paper_experiment(
     # an error or an interrupt leaves the folder as it was (and no folder at all when there was none).
     with staged_outputs(out, names, force=True) as stage:
         (stage / "maps").mkdir()
-        summary, per_rep = _run_experiment(stage, scene, traj, repetitions, seed, gaps, cfg, rules, progress)
+        summary, per_rep = _run_experiment(stage, scene, traj, repetitions, seed, gaps, cfg, rules, progress,
+                                           scheduler)  # fmt: skip
         doc = {"maps": summary, "repetitions": per_rep, "ndt": cfg.model_dump(mode="json"), "dwell_s": dwell_s,
                "speed_m_s": speed_m_s, "seed": seed, "jitter_m": JITTER_M}  # fmt: skip
         write_atomic(stage / "summary.json", json.dumps(doc, indent=2).encode(), force=True)
@@ -165,7 +175,8 @@ Summaries = list[dict[str, Any]]
 
 def _run_experiment(stage: Path, scene: Scene, traj: Trajectory, repetitions: int, seed: int,
                     gaps: tuple[float, ...], cfg: NdtConfig, rules: FailureRules,
-                    progress: Callable[[str], None] | None) -> tuple[Summaries, list[Summaries]]:  # fmt: skip
+                    progress: Callable[[str], None] | None, scheduler: str | None = None
+                    ) -> tuple[Summaries, list[Summaries]]:  # fmt: skip
     """Simulate the runs, build the maps into ``stage / "maps"``, localize every run on every map, and write
     the tables and panels into ``stage``; the summary over all repetitions and the summaries of each."""
     runs = []
@@ -178,16 +189,13 @@ def _run_experiment(stage: Path, scene: Scene, traj: Trajectory, repetitions: in
     per_rep: list[list[dict[str, Any]]] = []
     all_frames: dict[str, list[Frame]] = {name: [] for name in maps}
     first: dict[str, list[Frame]] = {}
-    for r, sim in enumerate(runs):
-        prepared = [prepare_scan(s.astype(np.float64), cfg) for s in sim.scans]
+    prepared = [[prepare_scan(s.astype(np.float64), cfg) for s in sim.scans] for sim in runs]
+    results = _localize_all(maps, runs, prepared, cfg, rules, progress, scheduler)
+    for r in range(len(runs)):
         rep_summary = []
-        for name, pts in maps.items():
-            if progress is not None:
-                progress(f"repetition {r + 1}: {name}")
-            matcher = NdtMatcher(pts, cfg)
-            t0 = time.perf_counter()
-            fr = localize_sequence(matcher, prepared, sim.stamps, sim.poses[0], sim.poses, rules, name)
-            rep_summary.append(summarize(fr, time.perf_counter() - t0))
+        for name in maps:
+            fr, wall = results[(r, name)]
+            rep_summary.append(summarize(fr, wall))
             all_frames[name].extend(fr)
             if r == 0:
                 first[name] = fr
@@ -204,3 +212,36 @@ def _run_experiment(stage: Path, scene: Scene, traj: Trajectory, repetitions: in
         if shown:
             plot_results(shown, stage, None, prefix=f"fig12_{panel}_")
     return summary, per_rep
+
+
+def _localize_all(maps: dict[str, FloatArray], runs: list[Any], prepared: list[list[FloatArray]], cfg: NdtConfig,
+                  rules: FailureRules, progress: Callable[[str], None] | None,
+                  scheduler: str | None) -> dict[tuple[int, str], tuple[list[Frame], float]]:  # fmt: skip
+    """Every run localized on every map: (frames, seconds) by (repetition, map name); in this process, or as one
+    Dask task each on ``scheduler``."""
+    out: dict[tuple[int, str], tuple[list[Frame], float]] = {}
+    if scheduler is None:
+        for r, sim in enumerate(runs):
+            for name, pts in maps.items():
+                if progress is not None:
+                    progress(f"repetition {r + 1}: {name}")
+                matcher = NdtMatcher(pts, cfg)
+                t0 = time.perf_counter()
+                fr = localize_sequence(matcher, prepared[r], sim.stamps, sim.poses[0], sim.poses, rules, name)
+                out[(r, name)] = (fr, time.perf_counter() - t0)
+        return out
+    from plan2pcd.evaluation.assess import dask_client
+
+    with dask_client(scheduler) as client:
+        map_refs = dict(zip(maps, client.scatter(list(maps.values())), strict=True))
+        futures = {}
+        for r, sim in enumerate(runs):
+            scans, stamps, poses = client.scatter([prepared[r], sim.stamps, sim.poses], broadcast=True)
+            for name in maps:
+                futures[(r, name)] = client.submit(timed_sequence, map_refs[name], cfg, scans, stamps,
+                                                   sim.poses[0], poses, rules, name, None, pure=False)  # fmt: skip
+        for (r, name), future in futures.items():
+            if progress is not None:
+                progress(f"repetition {r + 1}: {name}")
+            out[(r, name)] = future.result()
+    return out

@@ -283,7 +283,7 @@ def evaluate_maps(
 
         with dask_client(scheduler) as client:
             shared = client.scatter([prepared, stamps, T_map_sensor_init, truth], broadcast=True)
-            futures = [client.submit(_timed_sequence, clouds[i], cfg, *shared, rules, name, autoware, pure=False)
+            futures = [client.submit(timed_sequence, clouds[i], cfg, *shared, rules, name, autoware, pure=False)
                        for i, name in enumerate(labels)]  # fmt: skip
             for name, future in zip(labels, futures, strict=True):
                 fr, wall = future.result()
@@ -308,7 +308,7 @@ def evaluate_maps(
     return Evaluation(frames, summary, out_dir)
 
 
-def _timed_sequence(points: FloatArray, cfg: NdtConfig, scans: Sequence[FloatArray], stamps: FloatArray,
+def timed_sequence(points: FloatArray, cfg: NdtConfig, scans: Sequence[FloatArray], stamps: FloatArray,
                     init: FloatArray, truth: Sequence[FloatArray] | None, rules: FailureRules, name: str,
                     autoware: AutowareRules | None) -> tuple[list[Frame], float]:  # fmt: skip
     """One map's sequence in a Dask worker: (frames, seconds). The matcher is built there, from the points."""
