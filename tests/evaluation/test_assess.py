@@ -111,3 +111,17 @@ def test_a_map_off_the_drawing_is_refused_with_both_extents(site: tuple[Path, ob
         assess_map(far, res.recipe, config=AssessConfig(spacing_m=4.0, headings=1, trials=1))  # type: ignore[attr-defined]
     with pytest.raises(ParameterError, match="judge pcl or autoware"):
         AssessConfig(judge="gicp")
+
+
+def test_a_scene_without_free_space_or_returns_is_refused(site: tuple[Path, object]) -> None:
+    from plan2pcd.errors import InputError
+    from plan2pcd.simulation.scene import Box, Scene, Wall
+
+    _, res = site
+    cfg = AssessConfig(spacing_m=4.0, headings=1, trials=1)
+    solid = Scene(boxes=[Box(rect_m=(-1, -1, 43, 11), height_m=3.0)])  # the whole floor filled
+    with pytest.raises(InputError, match="no free space at the drawing's places: all"):
+        assess_map(res.points, res.recipe, solid, config=cfg)  # type: ignore[attr-defined]
+    elsewhere = Scene(walls=[Wall(rect_m=(500, 500, 510, 500.2))], floor=False)  # nothing near the places
+    with pytest.raises(InputError, match="nothing to see at the drawing's places"):
+        assess_map(res.points, res.recipe, elsewhere, config=cfg)  # type: ignore[attr-defined]

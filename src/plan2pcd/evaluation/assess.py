@@ -279,6 +279,10 @@ def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, c
                     covs.append(cov)
         found = math.nan
         if config.initial_particles > 0 and first_scan is not None and len(first_scan) >= 10:
+            if autoware:  # ndt_align_srv aligns the preprocessed scan, as the scan matcher does
+                from plan2pcd.localization.judge import preprocess
+
+                first_scan = preprocess(first_scan, rules, rng)
             found = _initial_found(matcher, first_scan, first_truth, config, rng)
         e = np.array(errors)
         out.append(Cell(x, y, len(errors), passes, float(np.median(e)), float(e.max()),
@@ -332,6 +336,8 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | No
         check_threshold(NdtConfig.create(judge="autoware", resolution_m=cfg.resolution_m), AutowareRules())
     xy, drawn = floor_places(recipe, cfg.spacing_m, cfg.clearance_m)
     _check_overlap(pts, xy, drawn[0])
+    if scene is not None:
+        _check_scene(scene, xy)
     model: Model | Scene = scene if scene is not None else drawn
     idx = list(range(len(xy)))
     if scheduler is None:
@@ -357,6 +363,31 @@ def _check_overlap(map_points: FloatArray, places: FloatArray, walls: FloatArray
             f"y {dlo[1]:.1f}..{dhi[1]:.1f} m ({inside:.0%} of its places inside the map): expected the recipe the "
             "map was built from (the map.yaml beside it)"
         )
+
+
+def _check_scene(scene: Scene, places: FloatArray) -> None:
+    """An error when the scene has no free space at the drawing's places (each inside one of its solids), or
+    gives a LiDAR nothing to see from them (another frame, or an empty scene)."""
+    from plan2pcd.simulation.lidar import VLP16
+    from plan2pcd.simulation.raycast import Raycaster
+    from plan2pcd.simulation.scene import scene_boxes
+
+    z = VLP16.mount_height_m
+    solids = np.array([b for b in scene_boxes(scene) if b[2] <= z <= b[5]]).reshape(-1, 6)
+    inside = np.zeros(len(places), dtype=bool)
+    for x0, y0, _, x1, y1, _ in solids:
+        inside |= (places[:, 0] >= x0) & (places[:, 0] <= x1) & (places[:, 1] >= y0) & (places[:, 1] <= y1)
+    if inside.all():
+        raise InputError(f"the scene has no free space at the drawing's places: all {len(places)} lie inside its "
+                         "walls or boxes; expected the scene of this drawing's building, in the map's "
+                         "frame")  # fmt: skip
+    rc = Raycaster(scene, VLP16)
+    free = places[~inside][:5]
+    rng = np.random.default_rng(0)
+    if all(len(rc.scan(matrix_from_xyzrpy(x, y, z, 0, 0, 0), rng)) < 10 for x, y in free):
+        raise InputError(f"the scene gives a LiDAR nothing to see at the drawing's places (none of the {len(free)} "
+                         "tried returns 10 points): expected the scene of this drawing's building, in the map's "
+                         "frame")  # fmt: skip
 
 
 @contextmanager
