@@ -64,6 +64,15 @@ def simulate(
                f"{rep.ground_truth}" + (f", {rep.lidar_map}" if rep.lidar_map else ""))  # fmt: skip
 
 
+def _autoware_only(judge: Judge, **options: float | None) -> None:
+    """An error naming an option of Autoware's rules given with another judge."""
+    for name, value in options.items():
+        if value is not None and judge != Judge.AUTOWARE:
+            flag = "--" + name.replace("_", "-")
+            raise ParameterError(f"{flag} is a rule of Autoware's ndt_scan_matcher: expected --judge autoware with "
+                                 f"it, got --judge {judge.value}")  # fmt: skip
+
+
 @app.command()
 def evaluate(
     maps: Annotated[list[Path], typer.Option("--map", help="A map (PCD) to judge; repeatable.")],
@@ -86,6 +95,14 @@ def evaluate(
     threads: Annotated[
         int, typer.Option(help="Threads of the NDT kernel (0: as many as pay for the scan's size).")
     ] = default_of(NdtConfig, "threads"),
+    preprocess_leaf: Annotated[
+        float | None, typer.Option(help="--judge autoware: the voxel grid of Autoware's preprocessing, metres "
+                                        "[default: 3.0, autoware_launch's].")
+    ] = None,
+    required_distance: Annotated[
+        float | None, typer.Option(help="--judge autoware: scans whose farthest point is nearer are not matched, "
+                                        "metres [default: 10.0, ndt_scan_matcher's].")
+    ] = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask: 'local' (a cluster of this machine's cores) or tcp://HOST:8786, one "
                                       "task per map [default: one process].")
@@ -110,8 +127,12 @@ def evaluate(
     if judge == Judge.AUTOWARE and leaf is not None:
         raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
                              f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
+    _autoware_only(judge, preprocess_leaf=preprocess_leaf, required_distance=required_distance)
     cfg = NdtConfig.create(resolution_m=resolution, leaf_m=leaf, threads=threads, judge=judge)
     rules = FailureRules(min_tp=min_tp, max_jump_m=max_jump, max_error_m=max_error)
+    from plan2pcd.localization.config import AutowareRules
+
+    autoware = AutowareRules.create(voxel_leaf_m=preprocess_leaf, required_distance_m=required_distance)
     console = progress_console(quiet)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                   console=console, transient=True) as bar:  # fmt: skip
@@ -124,7 +145,7 @@ def evaluate(
 
         ev = evaluate_maps(maps, scans, out, topic=topic, ground_truth=ground_truth,
                            T_map_sensor_init=parse_init(init) if init else None, config=cfg, rules=rules,
-                           progress=on, force=force, scheduler=scheduler)  # fmt: skip
+                           progress=on, force=force, scheduler=scheduler, autoware=autoware)  # fmt: skip
     if json_out:
         print_json(ev.to_dict())
         return
@@ -230,6 +251,14 @@ def assess(
         float | None, typer.Option(help="The scans' voxel grid filter, metres [default: 1.0; --judge autoware "
                                         "preprocesses as autoware_launch does instead].")
     ] = None,
+    preprocess_leaf: Annotated[
+        float | None, typer.Option(help="--judge autoware: the voxel grid of Autoware's preprocessing, metres "
+                                        "[default: 3.0, autoware_launch's].")
+    ] = None,
+    required_distance: Annotated[
+        float | None, typer.Option(help="--judge autoware: scans whose farthest point is nearer are not matched, "
+                                        "metres [default: 10.0, ndt_scan_matcher's].")
+    ] = None,
     initial_particles: Annotated[
         int, typer.Option(help="Also try the initial pose search at each place with this many particles (0: off).")
     ] = 0,
@@ -254,11 +283,14 @@ def assess(
     if judge == Judge.AUTOWARE and leaf is not None:
         raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
                              f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
+    _autoware_only(judge, preprocess_leaf=preprocess_leaf, required_distance=required_distance)
     rec = load_recipe(drawing)
     cfg = AssessConfig(spacing_m=spacing, headings=headings, trials=trials, drift_m=drift, drift_deg=drift_deg,
                        max_error_m=max_error, resolution_m=resolution, leaf_m=1.0 if leaf is None else leaf,
                        seed=seed, judge=judge.value, initial_particles=initial_particles,
-                       initial_radius_m=initial_radius)  # fmt: skip
+                       initial_radius_m=initial_radius,
+                       autoware_leaf_m=3.0 if preprocess_leaf is None else preprocess_leaf,
+                       required_distance_m=10.0 if required_distance is None else required_distance)  # fmt: skip
     a = assess_map(read_pcd(map_pcd).points, rec, load_scene(scene) if scene else None, cfg, scheduler)
     write_assessment(out, a, rec, force)
     s = a.summary()

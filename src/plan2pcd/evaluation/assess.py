@@ -69,6 +69,8 @@ class AssessConfig:
     leaf_m: float = 1.0  # ... and the scan's voxel grid filter (judge pcl; autoware preprocesses as Autoware does)
     seed: int = 0
     judge: str = "pcl"  # pcl: PCL's NDT and the rule above; autoware: ndt_scan_matcher's NDT, preprocessing, rules
+    autoware_leaf_m: float = 3.0  # judge autoware: the voxel grid of its preprocessing (autoware_launch: 3.0 m) ...
+    required_distance_m: float = 10.0  # ... and ndt_scan_matcher's required_distance
     initial_particles: int = 0  # > 0: per place, the initial pose search from a rough guess, with this many ...
     initial_radius_m: float = 2.0  # ... particles within this radius (the guess lies half of it off, any yaw)
 
@@ -80,6 +82,8 @@ class AssessConfig:
                   (0 < self.cell_pass <= 1, "cell_pass in (0, 1]"),
                   (self.resolution_m > 0 and self.leaf_m > 0, "a positive resolution and leaf"),
                   (self.judge in ("pcl", "autoware"), "judge pcl or autoware"),
+                  (self.autoware_leaf_m >= 0 and self.required_distance_m >= 0, "autoware_leaf_m >= 0 and "
+                                                                                 "required_distance_m >= 0"),
                   (self.initial_particles >= 0 and self.initial_radius_m > 0, "initial_particles >= 0 and a "
                                                                               "positive initial_radius_m")]  # fmt: skip
         numbers = [v for v in asdict(self).values() if not isinstance(v, str)]
@@ -232,7 +236,8 @@ def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, c
         from plan2pcd.localization.judge import autoware_align
 
         # Autoware's rules, with the Laplace estimate of the covariance: its fixed default shows no direction.
-        rules = AutowareRules(covariance=CovarianceEstimation.LAPLACE)
+        rules = AutowareRules(covariance=CovarianceEstimation.LAPLACE, voxel_leaf_m=config.autoware_leaf_m,
+                              required_distance_m=config.required_distance_m)  # fmt: skip
         ndt = NdtConfig.create(judge="autoware", resolution_m=config.resolution_m, threads=threads)
     else:
         ndt = NdtConfig(resolution_m=config.resolution_m, leaf_m=config.leaf_m, threads=threads)
