@@ -271,6 +271,7 @@ def assess(
                                       "[default: one process].")
     ] = None,
     force: Annotated[bool, typer.Option("--force", help="Replace the files of an earlier run in --out.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Where on the floor NDT holds: a grid of simulated scans aligned to the map from drifted starts; a heat map
@@ -291,7 +292,13 @@ def assess(
                        initial_radius_m=initial_radius,
                        autoware_leaf_m=3.0 if preprocess_leaf is None else preprocess_leaf,
                        required_distance_m=10.0 if required_distance is None else required_distance)  # fmt: skip
-    a = assess_map(read_pcd(map_pcd).points, rec, load_scene(scene) if scene else None, cfg, scheduler)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("places"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=progress_console(quiet), transient=True) as bar:  # fmt: skip
+        task = bar.add_task("places", total=None)
+        a = assess_map(read_pcd(map_pcd).points, rec, load_scene(scene) if scene else None, cfg, scheduler,
+                       progress=lambda done, total: bar.update(task, completed=done, total=total))  # fmt: skip
     write_assessment(out, a, rec, force)
     s = a.summary()
     if json_out:

@@ -32,7 +32,7 @@ import io
 import json
 import math
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -222,9 +222,11 @@ def floor_places(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> t
 
 
 def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, config: AssessConfig,
-                 indices: Sequence[int], threads: int = 0) -> list[Cell]:  # fmt: skip
+                 indices: Sequence[int], threads: int = 0,
+                 progress: Callable[[int], None] | None = None) -> list[Cell]:  # fmt: skip
     """The cells ``indices`` of the places ``xy``: their scans simulated in ``model``, aligned to the map (NDT's
-    score on ``threads`` threads, 0: all cores; the result does not depend on it)."""
+    score on ``threads`` threads, 0: all cores; the result does not depend on it). ``progress`` is called with
+    the number of cells done after each."""
     from plan2pcd.localization.config import AutowareRules, NdtConfig
     from plan2pcd.localization.matcher import NdtMatcher
     from plan2pcd.modes import CovarianceEstimation
@@ -293,6 +295,8 @@ def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, c
         out.append(Cell(x, y, len(errors), passes, float(np.median(e)), float(e.max()),
                         float(np.mean(tps)) if tps else 0.0, float(np.mean(nvtls)) if nvtls else 0.0,
                         int(np.mean(npts)), _ellipse(covs), skipped, found))  # fmt: skip
+        if progress is not None:
+            progress(len(out))
     return out
 
 
@@ -326,10 +330,12 @@ def _ellipse(covs: list[FloatArray]) -> tuple[float, float, float]:
 
 def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | None = None,
                config: AssessConfig | None = None, scheduler: str | None = None,
-               chunks: int | None = None) -> Assessment:  # fmt: skip
+               chunks: int | None = None,
+               progress: Callable[[int, int], None] | None = None) -> Assessment:  # fmt: skip
     """The localizability of ``map_points`` over the floor of ``recipe``'s drawing (see the module docstring).
     ``scheduler``: None runs here; ``"local"`` starts a Dask local cluster of the machine's cores; an address
-    (``tcp://host:8786``) uses that cluster."""
+    (``tcp://host:8786``) uses that cluster. ``progress(done, total)`` follows the places (on a cluster, by
+    chunks as they finish)."""
     cfg = config or AssessConfig()
     pts = np.asarray(map_points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] < 3 or len(pts) < 10:
@@ -346,9 +352,10 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | No
     model: Model | Scene = scene if scene is not None else drawn
     idx = list(range(len(xy)))
     if scheduler is None:
-        cells = assess_cells(pts, model, xy, cfg, idx)
+        cells = assess_cells(pts, model, xy, cfg, idx, 0,
+                             None if progress is None else (lambda done: progress(done, len(idx))))  # fmt: skip
     else:
-        cells = _distributed(pts, model, xy, cfg, idx, scheduler, chunks)
+        cells = _distributed(pts, model, xy, cfg, idx, scheduler, chunks, progress)
     truth = "the scene" if scene is not None else "the drawing's extruded walls"
     walls = recipe.sampling.walls.value
     return Assessment(cells, cfg, judge=cfg.judge, walls=walls,
@@ -417,18 +424,24 @@ def dask_client(scheduler: str) -> Iterator[Any]:
 
 
 def _distributed(pts: FloatArray, model: Model | Scene, xy: FloatArray, cfg: AssessConfig, idx: list[int],
-                 scheduler: str, chunks: int | None) -> list[Cell]:  # fmt: skip
+                 scheduler: str, chunks: int | None,
+                 progress: Callable[[int, int], None] | None = None) -> list[Cell]:  # fmt: skip
     """The cells computed by Dask workers, in chunks of places; results in the order of the places."""
+    from distributed import as_completed
+
     with dask_client(scheduler) as client:
         n = chunks or max(1, 2 * len(client.scheduler_info().get("workers", {})))
         parts = [idx[k::n] for k in range(n) if idx[k::n]]
         shared = client.scatter([pts, model, xy, cfg], broadcast=True)
         # One thread per task: the workers are the parallelism.
         futures = [client.submit(assess_cells, *shared, part, 1, pure=False) for part in parts]
+        part_of = {f.key: part for f, part in zip(futures, parts, strict=True)}
         by_index: dict[int, Cell] = {}
-        for part, fut in zip(parts, futures, strict=True):
-            for i, c in zip(part, fut.result(), strict=True):
+        for fut in as_completed(futures):
+            for i, c in zip(part_of[fut.key], fut.result(), strict=True):
                 by_index[i] = c
+            if progress is not None:
+                progress(len(by_index), len(idx))
         return [by_index[i] for i in idx]
 
 
