@@ -29,6 +29,7 @@ from plan2pcd.io.recordings import read_scans, read_tum
 from plan2pcd.localization.config import AutowareRules, NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher, prepare_scan
 from plan2pcd.modes import Judge
+from plan2pcd.validation import revised
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -315,7 +316,7 @@ def timed_sequence(points: FloatArray, cfg: NdtConfig, scans: Sequence[FloatArra
     from plan2pcd.localization.ndt import start_threads
 
     start_threads()
-    matcher = NdtMatcher(points, cfg.model_copy(update={"threads": 1}))
+    matcher = NdtMatcher(points, revised(cfg, threads=1))
     t0 = time.perf_counter()
     frames = localize_sequence(matcher, scans, stamps, init, truth, rules, name, None, autoware)
     return frames, time.perf_counter() - t0
