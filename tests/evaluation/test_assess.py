@@ -125,3 +125,32 @@ def test_a_scene_without_free_space_or_returns_is_refused(site: tuple[Path, obje
     elsewhere = Scene(walls=[Wall(rect_m=(500, 500, 510, 500.2))], floor=False)  # nothing near the places
     with pytest.raises(InputError, match="nothing to see at the drawing's places"):
         assess_map(res.points, res.recipe, elsewhere, config=cfg)  # type: ignore[attr-defined]
+
+
+def test_a_scene_alone_gives_the_floor(tmp_path: Path) -> None:
+    from plan2pcd.errors import InputError
+    from plan2pcd.simulation.lidar import VLP16
+    from plan2pcd.simulation.run import lidar_map, simulate_scans
+    from plan2pcd.simulation.scene import Box, Scene, Wall
+    from plan2pcd.simulation.trajectory import TestPointsTrajectory, Trajectory
+
+    # A 12 x 9 m room with a partition and a 1.5 m machine; its LiDAR map from a short drive.
+    scene = Scene(walls=[Wall(rect_m=(0, 0, 12, 0.2)), Wall(rect_m=(0, 8.8, 12, 9)), Wall(rect_m=(0, 0.2, 0.2, 8.8)),
+                         Wall(rect_m=(11.8, 0.2, 12, 8.8)), Wall(rect_m=(4, 3, 4.5, 6))],
+                  boxes=[Box(rect_m=(8, 2, 9, 3), height_m=1.5)], test_points={"A": (2.0, 7.0, 0.0)})  # fmt: skip
+    run = simulate_scans(scene, VLP16, Trajectory(test_points=TestPointsTrajectory(order=["A"], dwell_s=0.3)), seed=0)
+    cfg = AssessConfig(spacing_m=1.5, headings=1, trials=1, seed=4)
+    a = assess_map(lidar_map(run, 0.1), None, scene, cfg)
+    xy = np.array([(c.x, c.y) for c in a.cells])
+    assert len(xy) >= 20
+    assert ((xy > [0.7, 0.7]) & (xy < [11.3, 8.3])).all()  # inside the room, clear of its walls
+    in_partition = (xy[:, 0] > 3.9) & (xy[:, 0] < 4.6) & (xy[:, 1] > 2.9) & (xy[:, 1] < 6.1)
+    in_machine = (xy[:, 0] > 7.9) & (xy[:, 0] < 9.1) & (xy[:, 1] > 1.9) & (xy[:, 1] < 3.1)
+    assert not in_partition.any() and not in_machine.any()
+    assert a.share_localized > 0.5 and a.summary()["floor"] == "the scene"  # a map of one short stop
+    assert (tmp_path / "out" / "heatmap.png") in write_assessment(tmp_path / "out", a)
+    open_plan = Scene(walls=[Wall(rect_m=(0, 0, 12, 0.2))])  # one wall encloses nothing
+    with pytest.raises(InputError, match="no free space enclosed by its walls"):
+        assess_map(lidar_map(run, 0.1), None, open_plan, cfg)
+    with pytest.raises(ParameterError, match="got neither"):
+        assess_map(lidar_map(run, 0.1), None, None, cfg)

@@ -233,9 +233,14 @@ def recommend_gap_cmd(
 @app.command()
 def assess(
     map_pcd: Annotated[Path, typer.Argument(help="The map (PCD) to judge.")],
-    drawing: Annotated[Path, typer.Option("--drawing", help="The map's recipe (the map.yaml beside it): its floor.")],
     out: Annotated[Path, typer.Option("--out", help="Folder to write heatmap.png, cells.csv/.geojson, summary.json.")],
-    scene: Annotated[Path | None, typer.Option(help="The true building (scene YAML) [default: the drawing's].")] = None,
+    drawing: Annotated[
+        Path | None, typer.Option("--drawing", help="The map's recipe (the map.yaml beside it): its floor.")
+    ] = None,
+    scene: Annotated[
+        Path | None, typer.Option(help="The true building (scene YAML) [default: the drawing's]; without --drawing "
+                                       "its free space is the floor.")
+    ] = None,
     spacing: Annotated[float, typer.Option(help="Grid of places, metres.")] = 2.0,
     headings: Annotated[int, typer.Option(help="Headings per place.")] = 4,
     trials: Annotated[int, typer.Option(help="Starts per heading.")] = 2,
@@ -285,7 +290,10 @@ def assess(
         raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
                              f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
     _autoware_only(judge, preprocess_leaf=preprocess_leaf, required_distance=required_distance)
-    rec = load_recipe(drawing)
+    if drawing is None and scene is None:
+        raise ParameterError("expected the map's recipe (--drawing map.yaml) or the building's scene (--scene), "
+                             "got neither")  # fmt: skip
+    rec = load_recipe(drawing) if drawing is not None else None
     cfg = AssessConfig(spacing_m=spacing, headings=headings, trials=trials, drift_m=drift, drift_deg=drift_deg,
                        max_error_m=max_error, resolution_m=resolution, leaf_m=1.0 if leaf is None else leaf,
                        seed=seed, judge=judge.value, initial_particles=initial_particles,

@@ -50,6 +50,24 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 Model = tuple[FloatArray, npt.NDArray[np.int64]]
+SCENE_PX_M = 0.05  # the raster of a scene's solids that its free space is found on
+
+
+@dataclass(frozen=True)
+class Floor:
+    """The building seen from above, for the heat map's background: a wall mask (pixels), its pixel-to-map
+    transform, and the mask's offset in the pixels of that transform."""
+
+    mask: npt.NDArray[np.uint8]
+    to_map: Any  # PixelToMap
+    offset: tuple[int, int]
+
+    def extent(self) -> tuple[float, float, float, float]:
+        """(x0, x1, y0, y1) of the mask in map metres, as matplotlib's imshow takes it."""
+        h, w = self.mask.shape
+        x0, y0 = self.offset
+        c = self.to_map.apply(np.array([[x0, y0 + h], [x0 + w, y0]], dtype=np.float64))
+        return (float(c[0, 0]), float(c[1, 0]), float(c[0, 1]), float(c[1, 1]))
 
 
 @dataclass(frozen=True)
@@ -128,7 +146,8 @@ class Assessment:
     config: AssessConfig
     judge: str = "pcl"
     figures: dict[str, Any] = field(default_factory=dict)
-    walls: str = ""  # the wall mode of the map's recipe
+    walls: str = ""  # the wall mode of the map's recipe ("" when assessed from a scene alone)
+    floor: Floor | None = field(default=None, repr=False, compare=False)  # the heat map's background
 
     def localizes(self, c: Cell) -> bool:
         return c.pass_rate >= self.config.cell_pass
@@ -151,8 +170,8 @@ class Assessment:
         if minor > 0 and major / minor > 3:
             return (f"a corridor: NDT is weak along {angle:.0f} deg; a tablet scan of doors, pillars or fittings "
                     "along it gives it features")  # fmt: skip
-        if self.walls != "survey":
-            return f"a map of the faces a LiDAR sees (--walls survey; this one is --walls {self.walls or 'fill'})"
+        if self.walls and self.walls != "survey":
+            return f"a map of the faces a LiDAR sees (--walls survey; this one is --walls {self.walls})"
         return "a tablet scan of what stands there (plan2pcd merge), or a smaller gap"
 
     def summary(self) -> dict[str, Any]:
@@ -205,6 +224,12 @@ class Assessment:
 def floor_places(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> tuple[FloatArray, Model]:
     """The grid of places over the drawing's free space (as the survey finds it), and the drawing's extruded
     walls as triangles (the building when no scene is given)."""
+    xy, model, _ = drawing_floor(recipe, spacing_m, clearance_m)
+    return xy, model
+
+
+def drawing_floor(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> tuple[FloatArray, Model, Floor]:
+    """:func:`floor_places`, and the drawing's walls as the heat map's background."""
     from plan2pcd.drawing.survey import survey_poses, wall_model
     from plan2pcd.pipeline.points import drawing_walls
 
@@ -218,7 +243,40 @@ def floor_places(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> t
     if len(xy) == 0:
         raise ParameterError("no free space inside the building to assess: expected a drawing whose walls enclose "
                              "rooms (give --survey-seed X,Y in the recipe for open drawings)")  # fmt: skip
-    return np.asarray(xy, dtype=np.float64), (v, f)
+    return np.asarray(xy, dtype=np.float64), (v, f), Floor(probe.wall_mask, probe.pixel_to_map, offset)
+
+
+def scene_floor(scene: Scene, spacing_m: float, clearance_m: float, close_m: float = 6.0) -> tuple[FloatArray, Floor]:
+    """The grid of places over a scene's free space, found as the survey finds it in a drawing: the scene's
+    solids at the LiDAR's height, rastered at 5 cm, are the walls; openings up to ``close_m`` close the
+    building."""
+    from plan2pcd.drawing.survey import survey_poses, wall_model
+    from plan2pcd.geometry.calibration import PixelToMap
+    from plan2pcd.simulation.lidar import VLP16
+    from plan2pcd.simulation.scene import scene_boxes
+
+    z = VLP16.mount_height_m
+    solids = [b for b in scene_boxes(scene) if b[2] <= z <= b[5]]
+    if not solids:
+        raise InputError(f"the scene has no walls or solids at the LiDAR's height ({z:.2f} m): expected a building "
+                         "to assess")  # fmt: skip
+    arr = np.array(solids)
+    lo, hi = arr[:, :2].min(axis=0) - 1.0, arr[:, 3:5].max(axis=0) + 1.0
+    w, h = (math.ceil(v / SCENE_PX_M) for v in hi - lo)
+    if w * h > 40_000_000:
+        raise InputError(f"the scene spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m: expected a building of at "
+                         "most about 300 x 300 m to assess from its scene")  # fmt: skip
+    to_map = PixelToMap(SCENE_PX_M, (-lo[0] / SCENE_PX_M, hi[1] / SCENE_PX_M))
+    mask = np.zeros((h, w), dtype=np.uint8)
+    for x0, y0, _, x1, y1, _ in solids:
+        (u0, v0), (u1, v1) = to_map.inverse(np.array([[x0, y1], [x1, y0]]))
+        mask[max(0, math.floor(v0)) : math.ceil(v1), max(0, math.floor(u0)) : math.ceil(u1)] = 255
+    _, _, occ, cell = wall_model(mask, to_map, (0, 0), 0.0, 3.0, None)
+    xy = survey_poses(occ, cell, to_map, (0, 0), spacing_m, clearance_m, close_m, None)
+    if len(xy) == 0:
+        raise InputError("the scene has no free space enclosed by its walls to assess: expected a building whose "
+                         f"walls enclose rooms (openings up to {close_m:g} m close it)")  # fmt: skip
+    return np.asarray(xy, dtype=np.float64), Floor(mask, to_map, (0, 0))
 
 
 def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, config: AssessConfig,
@@ -328,11 +386,12 @@ def _ellipse(covs: list[FloatArray]) -> tuple[float, float, float]:
     return (float(math.sqrt(w[1])), float(math.sqrt(w[0])), angle)
 
 
-def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | None = None,
+def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe | None, scene: Scene | None = None,
                config: AssessConfig | None = None, scheduler: str | None = None,
                chunks: int | None = None,
                progress: Callable[[int, int], None] | None = None) -> Assessment:  # fmt: skip
-    """The localizability of ``map_points`` over the floor of ``recipe``'s drawing (see the module docstring).
+    """The localizability of ``map_points`` over the floor of ``recipe``'s drawing, or without a recipe of
+    ``scene``'s free space (see the module docstring).
     ``scheduler``: None runs here; ``"local"`` starts a Dask local cluster of the machine's cores; an address
     (``tcp://host:8786``) uses that cluster. ``progress(done, total)`` follows the places (on a cluster, by
     chunks as they finish)."""
@@ -345,11 +404,19 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | No
         from plan2pcd.localization.judge import check_threshold
 
         check_threshold(NdtConfig.create(judge="autoware", resolution_m=cfg.resolution_m), AutowareRules())
-    xy, drawn = floor_places(recipe, cfg.spacing_m, cfg.clearance_m)
-    _check_overlap(pts, xy, drawn[0])
-    if scene is not None:
-        _check_scene(scene, xy)
-    model: Model | Scene = scene if scene is not None else drawn
+    if recipe is not None:
+        xy, drawn, floor = drawing_floor(recipe, cfg.spacing_m, cfg.clearance_m)
+        model: Model | Scene = scene if scene is not None else drawn
+        _check_overlap(pts, xy, drawn[0])
+        if scene is not None:
+            _check_scene(scene, xy)
+    elif scene is not None:
+        xy, floor = scene_floor(scene, cfg.spacing_m, cfg.clearance_m)
+        model = scene
+        lo, hi = floor.extent()[0::2], floor.extent()[1::2]
+        _check_overlap(pts, xy, np.array([lo, hi]))
+    else:
+        raise ParameterError("expected the map's recipe (--drawing) or the building's scene (--scene), got neither")
     idx = list(range(len(xy)))
     if scheduler is None:
         cells = assess_cells(pts, model, xy, cfg, idx, 0,
@@ -357,9 +424,10 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe, scene: Scene | No
     else:
         cells = _distributed(pts, model, xy, cfg, idx, scheduler, chunks, progress)
     truth = "the scene" if scene is not None else "the drawing's extruded walls"
-    walls = recipe.sampling.walls.value
-    return Assessment(cells, cfg, judge=cfg.judge, walls=walls,
-                      figures={"places": len(xy), "truth": truth, "map_walls": walls})  # fmt: skip
+    walls = recipe.sampling.walls.value if recipe is not None else ""
+    return Assessment(cells, cfg, judge=cfg.judge, walls=walls, floor=floor,
+                      figures={"places": len(xy), "truth": truth, "map_walls": walls or None,
+                               "floor": "the drawing" if recipe is not None else "the scene"})  # fmt: skip
 
 
 def _check_overlap(map_points: FloatArray, places: FloatArray, walls: FloatArray) -> None:
@@ -448,7 +516,8 @@ def _distributed(pts: FloatArray, model: Model | Scene, xy: FloatArray, cfg: Ass
 # --- outputs --------------------------------------------------------------------------------------------------------
 
 
-def write_assessment(out: str | Path, a: Assessment, recipe: BuildRecipe, force: bool = False) -> list[Path]:
+def write_assessment(out: str | Path, a: Assessment, recipe: BuildRecipe | None = None,
+                     force: bool = False) -> list[Path]:  # fmt: skip
     """``heatmap.png`` (the pass rate over the drawing, with the ellipses), ``cells.csv``, ``cells.geojson`` and
     ``summary.json`` in the folder ``out``, written together."""
     from plan2pcd.io.outputs import make_folder, write_files_atomic
@@ -465,22 +534,23 @@ def write_assessment(out: str | Path, a: Assessment, recipe: BuildRecipe, force:
     return [p for p, _ in files]
 
 
-def heatmap_png(a: Assessment, recipe: BuildRecipe) -> bytes:
-    """The cells coloured by pass rate over the drawing's walls, each passing cell's 1-sigma ellipse (scaled so
-    that the largest is most of a cell), a legend and a metre grid."""
+def heatmap_png(a: Assessment, recipe: BuildRecipe | None = None) -> bytes:
+    """The cells coloured by pass rate over the building's walls (the assessment's floor, else the recipe's
+    drawing), each passing cell's 1-sigma ellipse (scaled so that the largest is most of a cell), a legend and a
+    metre grid."""
     from matplotlib.patches import Ellipse, Rectangle
 
     from plan2pcd.io.figures import figure_png, pyplot
-    from plan2pcd.pipeline.points import drawing_walls
 
-    probe = drawing_walls(recipe)
+    floor = a.floor
+    if floor is None:
+        if recipe is None:
+            raise ParameterError("expected the recipe of the map's drawing for the heat map's background")
+        floor = drawing_floor(recipe, a.config.spacing_m, a.config.clearance_m)[2]
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(11, 8), constrained_layout=True)
-    h, w = probe.wall_mask.shape
-    x0, y0 = probe.crop_px[0], probe.crop_px[1]
-    corners = probe.pixel_to_map.apply(np.array([[x0, y0 + h], [x0 + w, y0]], dtype=np.float64))
-    ax.imshow(probe.wall_mask > 0, cmap="Greys", extent=(corners[0, 0], corners[1, 0], corners[0, 1], corners[1, 1]),
-              origin="upper", interpolation="nearest", alpha=0.8)  # fmt: skip
+    ax.imshow(floor.mask > 0, cmap="Greys", extent=floor.extent(), origin="upper", interpolation="nearest",
+              alpha=0.8)  # fmt: skip
     cmap = plt.get_cmap("RdYlGn")
     s = a.config.spacing_m
     majors = [c.ellipse_m[0] for c in a.cells if math.isfinite(c.ellipse_m[0])]
