@@ -121,8 +121,9 @@ class InkClass(str, Enum):
     DASHED = "dashed"  # a row of short dashes: hidden edges, boundaries, planned areas
     FILL = "fill"  # a filled or hatched area wider than a wall: labels, zones, hatching inside rooms
     FURNITURE = "furniture"  # every other shape: furniture, machines, fittings, symbols
+    # Thin lines across a gap in a solid wall, or ink of a window colour: wall below the sill and above the head.
+    WINDOW = "window"
     # Only by colour (``--class NAME=#RRGGBB``), never by shape:
-    WINDOW = "window"  # a window across a wall: wall below the sill and above the head
     MACHINE = "machine"  # a machine: up to the machine height
     ANNOTATION = "annotation"  # ink of an annotation colour: dropped
 
@@ -134,7 +135,8 @@ class InkClass(str, Enum):
 
 _INK_CODES = {c.value: i for i, c in enumerate(InkClass, start=1)}
 WALL_CLASSES = (InkClass.WALL, InkClass.COLUMN)  # the classes a build keeps unless told otherwise
-COLOUR_ONLY_CLASSES = (InkClass.WINDOW, InkClass.MACHINE, InkClass.ANNOTATION)  # never told by shape
+COLOUR_ONLY_CLASSES = (InkClass.MACHINE, InkClass.ANNOTATION)  # never told by shape
+ALWAYS_IN_MAP = (InkClass.WINDOW, InkClass.MACHINE)  # in the map at their own heights, without --keep
 
 
 class MapClass(str, Enum):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -181,3 +182,63 @@ def test_counts_and_masks_agree_with_the_labels_on_a_sheet_of_cut_cells() -> Non
     expected = np.isin(res.labels, [c.code for c in chosen]).astype(np.uint8)
     np.testing.assert_array_equal(res.mask(chosen), expected)
     assert not res.mask([InkClass.WINDOW]).any() and not res.mask([]).any()
+
+
+def _poche_room() -> tuple[Mask, dict[str, Mask]]:
+    """A 10 x 8 m room of filled walls 0.25 m thick: in its bottom wall a 1.5 m window drawn as three thin lines
+    (both faces and the glass) and a 1.0 m door opening with one threshold line; in its right wall a 1.2 m window
+    of two lines."""
+    h, w = px(11), px(14)
+    ink = np.zeros((h, w), np.uint8)
+    parts = {name: np.zeros((h, w), np.uint8) for name in ("walls", "window_h", "window_v", "threshold")}
+    t = 0.25
+    x0, y0, x1, y1 = 2.0, 1.5, 12.0, 9.5
+
+    def fill(name: str, a: float, b: float, c: float, d: float) -> None:
+        cv2.rectangle(parts[name], (px(a), px(b)), (px(c) - 1, px(d) - 1), 1, -1)
+
+    fill("walls", x0, y0, x1, y0 + t)  # top
+    fill("walls", x0, y0, x0 + t, y1)  # left
+    fill("walls", x0, y1 - t, 4.0, y1)  # bottom, up to the window at x 4.0 .. 5.5
+    fill("walls", 5.5, y1 - t, 7.0, y1)  # ... between the window and the door at x 7.0 .. 8.0
+    fill("walls", 8.0, y1 - t, x1, y1)  # ... after the door
+    fill("walls", x1 - t, y0, x1, 4.0)  # right, up to the window at y 4.0 .. 5.2
+    fill("walls", x1 - t, 5.2, x1, y1)
+    for y in (y1 - t, y1 - t / 2, y1 - px(0.02) * MPP):
+        cv2.line(parts["window_h"], (px(4.0), px(y)), (px(5.5) - 1, px(y)), 1, 1)
+    for x in (x1 - t, x1 - px(0.02) * MPP):
+        cv2.line(parts["window_v"], (px(x), px(4.0)), (px(x), px(5.2) - 1), 1, 1)
+    cv2.line(parts["threshold"], (px(7.0), px(y1 - t / 2)), (px(8.0) - 1, px(y1 - t / 2)), 1, 1)
+    for m in parts.values():
+        ink |= m
+    return ink, parts
+
+
+def test_windows_are_thin_lines_across_a_gap_in_a_solid_wall() -> None:
+    ink, parts = _poche_room()
+    res = classify_ink(ink, MPP)
+    assert _share(res, parts["walls"], InkClass.WALL) >= 0.98
+    for name in ("window_h", "window_v"):
+        assert _share(res, parts[name], InkClass.WINDOW) >= 0.8, {c.value: _share(res, parts[name], c)
+                                                                  for c in InkClass}  # fmt: skip
+    assert _share(res, parts["threshold"], InkClass.WINDOW) == 0.0  # one line across a gap is no window
+    assert res.counts[InkClass.WINDOW] == int((res.labels == InkClass.WINDOW.code).sum())
+
+
+def test_a_window_is_wall_below_the_sill_and_above_the_head_in_the_map(tmp_path: Path) -> None:
+    from plan2pcd import build_map
+
+    ink, _ = _poche_room()
+    cv2.imwrite(str(tmp_path / "plan.png"), np.where(ink > 0, 0, 255).astype(np.uint8))
+    res = build_map(tmp_path / "plan.png", metres_per_pixel=MPP, gap_m=0.1, ink="classify", sill_m=0.9, head_m=2.1,
+                    height_m=3.0)  # fmt: skip
+    assert res.report.figures["ink_classes_px"]["window"] > 0
+    pts = res.points
+    # The drawing's pixel frame: x right from the left edge, y up from the bottom edge (11 m high).
+    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
+    window = (x > 4.2) & (x < 5.3) & (y > 11 - 9.5) & (y < 11 - 9.25)
+    wall = (x > 5.7) & (x < 6.8) & (y > 11 - 9.5) & (y < 11 - 9.25)
+    assert window.sum() > 20 and wall.sum() > 20
+    assert not ((z[window] > 0.95) & (z[window] < 2.05)).any()  # nothing between the sill and the head
+    assert ((z[wall] > 0.95) & (z[wall] < 2.05)).any()  # the wall beside it is whole
+    assert z[window].max() > 2.5 and z[window].min() < 0.5

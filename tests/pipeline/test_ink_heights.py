@@ -161,7 +161,7 @@ def test_conflicting_classes_name_both() -> None:
         BuildRecipe.create("plan.png", metres_per_pixel=MPP, wall_color=GREY, classes={"walls": GREY})
     with pytest.raises(ParameterError, match=r"head \(0.8 m\) must be above its sill \(0.9 m\)"):
         BuildRecipe.create("plan.png", metres_per_pixel=MPP, head_m=0.8)
-    with pytest.raises(ParameterError, match=r"machine come\(s\) by colour only"):
+    with pytest.raises(ParameterError, match=r"machine: windows and machines are always in the map"):
         BuildRecipe.create("plan.png", metres_per_pixel=MPP, ink="classify", keep=["machine"])
 
 

@@ -16,7 +16,11 @@ full drawing and kept on its ink only, and on the paper between the two lines of
 3. **Solid ink** (filled, hatched or filled-in double-line walls): what remains after an opening by a square of
    ``solid_m``. Solid ink in which a square wider than the maximum wall thickness fits, and which is not a long
    band (a thick wall), is a filled area: a label box, a coloured zone, hatching inside a room.
-4. **Thin ink** of the large shapes: straight horizontal and vertical lines at least ``line_m`` long that join
+4. **Windows**: a gap ``window_min_m`` to ``window_max_m`` long in a solid wall (between two of its pieces in
+   line, no wider than the wall), spanned along its length by two or more thin lines (the wall's faces, the
+   glass), is a window: its lines are windows, wall below the sill and above the head in the map. A gap with one
+   line across it (a door's threshold) stays wall.
+5. **Thin ink** of the large shapes: straight horizontal and vertical lines at least ``line_m`` long that join
    solid walls, or other lines at an angle to them, are walls; a line standing alone is a dimension or grid line;
    a curve about a hinge point of door size is a door; the rest is furniture.
 """
@@ -45,6 +49,7 @@ CellCounts = npt.NDArray[np.uint16] | npt.NDArray[np.int32]  # ink pixels per ce
 
 UNIFORM = 0.4  # a gap is a band between two lines when its mean depth is this share of its deepest
 _PAIRED = 127  # work label of the paper filled between the lines of a double-line wall (a wall on the ink's behalf)
+_PAIRED_WINDOW = 126  # ... and of the paper between a window's lines (a window on the ink's behalf)
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,8 @@ class InkClassParams:
     door_min_m: float = 0.5  # door arcs have a radius from this ...
     door_max_m: float = 1.3  # ... to this
     long_m: float = 3.0  # thin shapes of the large ones at least this long end to end are walls (curved walls)
+    window_min_m: float = 0.4  # a gap in a solid wall this long to ...
+    window_max_m: float = 3.0  # ... this long, spanned by two or more thin lines along it, is a window
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -148,6 +155,9 @@ def classify_ink(
     walls = counts.get(InkClass.WALL, 0) + int(on_ink[_PAIRED]) + paired
     if walls:
         counts[InkClass.WALL] = walls
+    windows = counts.get(InkClass.WINDOW, 0) + int(on_ink[_PAIRED_WINDOW]) + int(on_paper[_PAIRED_WINDOW])
+    if windows:
+        counts[InkClass.WINDOW] = windows
     return InkClasses(labels, counts, paired, factor)
 
 
@@ -249,8 +259,10 @@ def _restore(work_labels: Labels, ink: Mask, factor: int,
 def _restore_luts() -> tuple[Labels, Labels]:
     codes = np.arange(256)
     on_ink = np.where(codes == _PAIRED, InkClass.WALL.code, codes).astype(np.uint8)  # on ink: its class
+    on_ink[_PAIRED_WINDOW] = InkClass.WINDOW.code
     on_paper = np.zeros(256, dtype=np.uint8)
     on_paper[_PAIRED] = InkClass.WALL.code  # paper between double lines: wall
+    on_paper[_PAIRED_WINDOW] = InkClass.WINDOW.code  # paper between a window's lines: window
     return on_ink, on_paper
 
 
@@ -439,14 +451,17 @@ def _not(mask: Mask) -> Mask:
 
 @numba.njit(cache=True, nogil=True)
 def _compose_large(labels: Labels, codes: Labels, big: Mask, rest_code: Labels, lone_lines: Mask, area: Mask,
-                   paired: Mask, near_solid: Mask, walls_solid: Mask, wall_lines: Mask) -> None:  # fmt: skip
+                   paired: Mask, near_solid: Mask, walls_solid: Mask, wall_lines: Mask,
+                   windows: Mask) -> None:  # fmt: skip
     # The classes of the large shapes, the later rules over the earlier: from the last rule to the first, the
-    # first that applies. codes: wall, paired fill, fill, dimension.
-    wall, pair, fill, dim = codes[0], codes[1], codes[2], codes[3]
+    # first that applies. codes: wall, paired fill, fill, dimension, window.
+    wall, pair, fill, dim, window, pair_window = codes[0], codes[1], codes[2], codes[3], codes[4], codes[5]
     h, w = labels.shape
     for y in range(h):
         for x in range(w):
-            if wall_lines[y, x]:
+            if windows[y, x] and (big[y, x] or walls_solid[y, x] or paired[y, x]):
+                labels[y, x] = window if big[y, x] else pair_window
+            elif wall_lines[y, x]:
                 labels[y, x] = wall
             elif walls_solid[y, x]:
                 labels[y, x] = wall if big[y, x] else pair
@@ -462,7 +477,8 @@ def _compose_large(labels: Labels, codes: Labels, big: Mask, rest_code: Labels, 
                 labels[y, x] = rest_code[y, x]
 
 
-_LARGE_CODES = np.array([InkClass.WALL.code, _PAIRED, InkClass.FILL.code, InkClass.DIMENSION.code], dtype=np.uint8)
+_LARGE_CODES = np.array([InkClass.WALL.code, _PAIRED, InkClass.FILL.code, InkClass.DIMENSION.code,
+                         InkClass.WINDOW.code, _PAIRED_WINDOW], dtype=np.uint8)  # fmt: skip
 
 
 def _label_large(big: Mask, labels: Labels, px_m: float, p: InkClassParams) -> None:
@@ -486,8 +502,51 @@ def _label_large(big: Mask, labels: Labels, px_m: float, p: InkClassParams) -> N
     wall_lines, lone_lines = _split_lines(lines, walls_solid, long_k)
     rest = cv2.bitwise_and(thin, _not(lines))
     rest_code = _rest_codes(rest, lone_lines, line_k, long_k, px_m, p)
+    windows = _window_gaps(big, walls_solid, solid_k, thick, px_m, p)
     _compose_large(labels, _LARGE_CODES, big, rest_code, lone_lines, area, paired, near_solid, walls_solid,
-                   wall_lines)  # fmt: skip
+                   wall_lines, windows)  # fmt: skip
+
+
+def _window_gaps(big: Mask, walls_solid: Mask, solid_k: int, thick: int, px_m: float, p: InkClassParams) -> Mask:
+    """The footprints of windows: gaps ``window_min_m`` to ``window_max_m`` long between two pieces of solid ink
+    in line (at most ``thick`` across) that are walls (``walls_solid``, at both ends), spanned along their length
+    by two or more thin lines (each over most of it). A gap between the thick ends of a bench or a cabinet is no
+    window: those ends are too short to be walls. Solid here is the ink's own, without the paper filled between
+    lines: a window's lines, filled between, would be solid wall; so hatched walls, solid only once closed, show
+    no windows."""
+    out = np.zeros_like(big)
+    ink_solid = _open(big, _square(solid_k))  # not closed first: a closing would join a window's close lines
+    if not ink_solid.any():
+        return out
+    thin = cv2.bitwise_and(big, _not(ink_solid))
+    if not thin.any():
+        return out
+    lo, hi = _px(p.window_min_m, px_m, 2), _px(p.window_max_m, px_m, 3)
+    for horizontal in (True, False):
+        along, across = (cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT) if horizontal else (cv2.CC_STAT_HEIGHT,
+                                                                                    cv2.CC_STAT_WIDTH)  # fmt: skip
+        line = np.ones((1, hi + 2), np.uint8) if horizontal else np.ones((hi + 2, 1), np.uint8)
+        gap = cv2.bitwise_and(_close(ink_solid, line), _not(ink_solid))
+        if not gap.any():
+            continue
+        straight = _open(thin, np.ones((1, 3), np.uint8) if horizontal else np.ones((3, 1), np.uint8))
+        inside = cv2.bitwise_and(straight, gap)
+        if not inside.any():
+            continue
+        n_gaps, gaps, gap_stats = _components(gap)
+        n_lines, lines, line_stats = _components(inside)
+        gap_of = _group_of(lines, inside, gaps, n_lines)
+        spans = line_stats[:, along] >= 0.6 * gap_stats[gap_of, along]
+        spans[0] = False
+        per_gap = np.bincount(gap_of[spans], minlength=n_gaps)
+        glen, gwide = gap_stats[:, along], gap_stats[:, across]
+        # Gap pixels beside a wall piece along the gap: about twice its width when walls close both ends.
+        ends = _count_on(gaps, cv2.dilate(walls_solid, np.ones((1, 3) if horizontal else (3, 1), np.uint8)), n_gaps)
+        window = (per_gap >= 2) & (glen >= lo) & (glen <= hi) & (gwide <= thick) & (ends >= 1.5 * gwide)
+        window[0] = False
+        if window.any():
+            out = cv2.bitwise_or(out, _select(gaps, window))
+    return out
 
 
 def _rest_codes(rest: Mask, lone_lines: Mask, line_k: int, long_k: int, px_m: float, p: InkClassParams) -> Labels:

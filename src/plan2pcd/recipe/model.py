@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.io.yamlfile import read_yaml
 from plan2pcd.modes import (
+    ALWAYS_IN_MAP,
     COLOUR_ONLY_CLASSES,
     WALL_CLASSES,
     Binarization,
@@ -81,9 +82,10 @@ class Preprocess(_Section):
         if any(c in WALL_CLASSES for c in self.keep):
             raise ValueError(f"walls and columns are always kept; keep takes the other classes, got "
                              f"{', '.join(c.value for c in self.keep)}")  # fmt: skip
-        if own := [c.value for c in self.keep if c in COLOUR_ONLY_CLASSES]:
-            raise ValueError(f"keep takes classes told by shape; {', '.join(own)} come(s) by colour only "
-                             "(--class NAME=#RRGGBB), and windows and machines are always in the map")  # fmt: skip
+        if own := [c.value for c in self.keep if c in COLOUR_ONLY_CLASSES or c in ALWAYS_IN_MAP]:
+            raise ValueError(f"keep takes classes told by shape that the map leaves out; {', '.join(own)}: windows "
+                             "and machines are always in the map, and machine and annotation come(s) by colour only "
+                             "(--class NAME=#RRGGBB)")  # fmt: skip
         self._check_classes()
         if self.binarization is Binarization.FIXED and self.threshold is None:
             raise ValueError("fixed binarization needs a threshold (0-255)")
