@@ -242,3 +242,23 @@ def test_a_window_is_wall_below_the_sill_and_above_the_head_in_the_map(tmp_path:
     assert not ((z[window] > 0.95) & (z[window] < 2.05)).any()  # nothing between the sill and the head
     assert ((z[wall] > 0.95) & (z[wall] < 2.05)).any()  # the wall beside it is whole
     assert z[window].max() > 2.5 and z[window].min() < 0.5
+
+
+def test_the_drawings_building_for_simulated_scans_has_the_window_too(tmp_path: Path) -> None:
+    # assess and recommend-gap simulate scans in the drawing's building: the window is open between sill and head.
+    from plan2pcd import build_map
+    from plan2pcd.evaluation.assess import floor_places
+
+    ink, _ = _poche_room()
+    cv2.imwrite(str(tmp_path / "plan.png"), np.where(ink > 0, 0, 255).astype(np.uint8))
+    res = build_map(tmp_path / "plan.png", metres_per_pixel=MPP, gap_m=0.1, ink="classify", height_m=3.0)
+    _, (v, f) = floor_places(res.recipe, 2.0, 0.5)
+    tri = v[f]
+    centre = tri.mean(axis=1)
+    window = (centre[:, 0] > 4.2) & (centre[:, 0] < 5.3) & (centre[:, 1] > 11 - 9.5) & (centre[:, 1] < 11 - 9.25)
+    wall = (centre[:, 0] > 5.7) & (centre[:, 0] < 6.8) & (centre[:, 1] > 11 - 9.5) & (centre[:, 1] < 11 - 9.25)
+    walls_z = tri[window][:, :, 2]
+    assert window.any() and wall.any()
+    spans = [(float(t.min()), float(t.max())) for t in walls_z if t.max() - t.min() > 0.05]  # the vertical faces
+    assert spans and all(hi <= 0.9 + 1e-6 or lo >= 2.1 - 1e-6 for lo, hi in spans), spans
+    assert any(t[:, 2].max() - t[:, 2].min() > 2.5 for t in tri[wall])  # the wall beside it reaches the top

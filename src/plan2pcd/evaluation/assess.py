@@ -230,14 +230,12 @@ def floor_places(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> t
 
 def drawing_floor(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> tuple[FloatArray, Model, Floor]:
     """:func:`floor_places`, and the drawing's walls as the heat map's background."""
-    from plan2pcd.drawing.survey import survey_poses, wall_model
-    from plan2pcd.pipeline.points import drawing_walls
+    from plan2pcd.drawing.survey import survey_poses
+    from plan2pcd.pipeline.points import building_model, drawing_walls
 
     probe = drawing_walls(recipe)
     offset = (probe.crop_px[0], probe.crop_px[1])
-    ext = recipe.extrusion
-    v, f, occ, cell = wall_model(probe.wall_mask, probe.pixel_to_map, offset, ext.z_min_m, ext.height_m,
-                                 ext.ceiling_m)  # fmt: skip
+    v, f, occ, cell = building_model(probe, recipe)  # windows, furniture and machines at their own heights
     xy = survey_poses(occ, cell, probe.pixel_to_map, offset, spacing_m, clearance_m, recipe.sampling.survey_close_m,
                       list(recipe.sampling.survey_seeds_m) or None)  # fmt: skip
     if len(xy) == 0:

@@ -20,7 +20,7 @@ from plan2pcd.geometry.transforms import matrix_from_xyzrpy, pose_error
 from plan2pcd.localization.config import NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher
 from plan2pcd.pipeline.build import build_map
-from plan2pcd.pipeline.points import drawing_walls
+from plan2pcd.pipeline.points import building_model, drawing_walls
 from plan2pcd.simulation.lidar import VLP16
 from plan2pcd.simulation.raycast import Raycaster
 from plan2pcd.validation import revised
@@ -81,10 +81,8 @@ def recommend_gap(recipe: BuildRecipe, scene: Scene | None = None, gaps: tuple[f
     if scene is not None:
         rc = Raycaster(scene, VLP16)
         xy = np.array([p[:2] for p in scene.test_points.values()]) if scene.test_points else None
-    else:
-
-        v, f, _, _ = wall_model(probe.wall_mask, probe.pixel_to_map, offset, recipe.extrusion.z_min_m,
-                                recipe.extrusion.height_m, recipe.extrusion.ceiling_m)  # fmt: skip
+    else:  # windows, furniture and machines at their own heights, as the survey models the drawing
+        v, f, _, _ = building_model(probe, recipe)
         rc = Raycaster((v, f), VLP16)
         xy = None
     if xy is None or len(xy) == 0:

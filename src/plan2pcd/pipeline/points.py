@@ -21,7 +21,7 @@ from plan2pcd.drawing.colours import all_ink_classes, colour_labels, with_colour
 from plan2pcd.drawing.extrude import extrude, interior_cells, levels_in, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
 from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
-from plan2pcd.drawing.survey import SurveyResult, Triangles, survey_points
+from plan2pcd.drawing.survey import SurveyResult, Triangles, survey_points, wall_model
 from plan2pcd.drawing.vectors import sample_strokes, stroke_triangles
 from plan2pcd.errors import DrawingError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
@@ -442,6 +442,17 @@ def _known_floor_points(free: Mask, cell_px: float, offset: FloatArray, to_map: 
     share = padded.reshape(gh, c, gw, c).mean(axis=(1, 3))
     cy, cx = np.nonzero(share >= 0.5)
     return to_map.apply((np.stack([cx, cy], axis=1) + 0.5) * c + offset)
+
+
+def building_model(walls: DrawingWalls, recipe: BuildRecipe) -> tuple[FloatArray, npt.NDArray[np.int64], FloatArray,
+                                                                     float]:  # fmt: skip
+    """The drawing's building as the survey models it, for simulated scans of it: the walls' cells extruded to the
+    wall height, each other class in the map over its own heights (windows below the sill and above the head,
+    furniture and machines to theirs), the floor and the ceiling; (vertices, triangles, occupancy grid, its cell
+    in pixels)."""
+    ext = recipe.extrusion
+    return wall_model(_survey_mask(walls, recipe), walls.pixel_to_map, (walls.crop_px[0], walls.crop_px[1]),
+                      ext.z_min_m, ext.height_m, ext.ceiling_m, _survey_parts(walls, ext))  # fmt: skip
 
 
 def _survey_parts(walls: DrawingWalls, ext: Extrusion) -> list[tuple[Mask, Spans]]:
