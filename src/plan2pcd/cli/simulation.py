@@ -64,9 +64,23 @@ def simulate(
                f"{rep.ground_truth}" + (f", {rep.lidar_map}" if rep.lidar_map else ""))  # fmt: skip
 
 
-def _autoware_only(judge: Judge, **options: float | None) -> None:
-    """An error naming an option of Autoware's rules given with another judge."""
-    for name, value in options.items():
+PreprocessLeaf = Annotated[
+    float | None, typer.Option(help="--judge autoware: the voxel grid of Autoware's preprocessing, metres "
+                                    "[default: 3.0, autoware_launch's].")
+]
+RequiredDistance = Annotated[
+    float | None, typer.Option(help="--judge autoware: scans whose farthest point is nearer are not matched, "
+                                    "metres [default: 10.0, ndt_scan_matcher's].")
+]
+
+
+def _judge_options(judge: Judge, leaf: float | None, **autoware: float | None) -> None:
+    """An error for an option the judge does not have: a scan leaf with autoware (it preprocesses as
+    autoware_launch does), or one of Autoware's rules with another judge."""
+    if judge == Judge.AUTOWARE and leaf is not None:
+        raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
+                             f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
+    for name, value in autoware.items():
         if value is not None and judge != Judge.AUTOWARE:
             flag = "--" + name.replace("_", "-")
             raise ParameterError(f"{flag} is a rule of Autoware's ndt_scan_matcher: expected --judge autoware with "
@@ -95,14 +109,8 @@ def evaluate(
     threads: Annotated[
         int, typer.Option(help="Threads of the NDT kernel (0: as many as pay for the scan's size).")
     ] = default_of(NdtConfig, "threads"),
-    preprocess_leaf: Annotated[
-        float | None, typer.Option(help="--judge autoware: the voxel grid of Autoware's preprocessing, metres "
-                                        "[default: 3.0, autoware_launch's].")
-    ] = None,
-    required_distance: Annotated[
-        float | None, typer.Option(help="--judge autoware: scans whose farthest point is nearer are not matched, "
-                                        "metres [default: 10.0, ndt_scan_matcher's].")
-    ] = None,
+    preprocess_leaf: PreprocessLeaf = None,
+    required_distance: RequiredDistance = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask: 'local' (a cluster of this machine's cores) or tcp://HOST:8786, one "
                                       "task per map [default: one process].")
@@ -124,10 +132,7 @@ def evaluate(
 
     from plan2pcd.evaluation.sequence import evaluate_maps, parse_init, summary_table
 
-    if judge == Judge.AUTOWARE and leaf is not None:
-        raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
-                             f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
-    _autoware_only(judge, preprocess_leaf=preprocess_leaf, required_distance=required_distance)
+    _judge_options(judge, leaf, preprocess_leaf=preprocess_leaf, required_distance=required_distance)
     cfg = NdtConfig.create(resolution_m=resolution, leaf_m=leaf, threads=threads, judge=judge)
     rules = FailureRules(min_tp=min_tp, max_jump_m=max_jump, max_error_m=max_error)
     from plan2pcd.localization.config import AutowareRules
@@ -256,14 +261,8 @@ def assess(
         float | None, typer.Option(help="The scans' voxel grid filter, metres [default: 1.0; --judge autoware "
                                         "preprocesses as autoware_launch does instead].")
     ] = None,
-    preprocess_leaf: Annotated[
-        float | None, typer.Option(help="--judge autoware: the voxel grid of Autoware's preprocessing, metres "
-                                        "[default: 3.0, autoware_launch's].")
-    ] = None,
-    required_distance: Annotated[
-        float | None, typer.Option(help="--judge autoware: scans whose farthest point is nearer are not matched, "
-                                        "metres [default: 10.0, ndt_scan_matcher's].")
-    ] = None,
+    preprocess_leaf: PreprocessLeaf = None,
+    required_distance: RequiredDistance = None,
     initial_particles: Annotated[
         int, typer.Option(help="Also try the initial pose search at each place with this many particles (0: off).")
     ] = 0,
@@ -286,10 +285,7 @@ def assess(
     from plan2pcd.recipe.model import load_recipe
     from plan2pcd.simulation.scene import load_scene
 
-    if judge == Judge.AUTOWARE and leaf is not None:
-        raise ParameterError("--judge autoware filters the scans as autoware_launch does (crop box, 3.0 m voxels, "
-                             f"1,500 random points): expected no --leaf, got --leaf {leaf:g}")  # fmt: skip
-    _autoware_only(judge, preprocess_leaf=preprocess_leaf, required_distance=required_distance)
+    _judge_options(judge, leaf, preprocess_leaf=preprocess_leaf, required_distance=required_distance)
     if drawing is None and scene is None:
         raise ParameterError("expected the map's recipe (--drawing map.yaml) or the building's scene (--scene), "
                              "got neither")  # fmt: skip
