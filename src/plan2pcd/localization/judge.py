@@ -148,7 +148,7 @@ def estimate_covariance(matcher: NdtMatcher, result: NdtResult, scan: FloatArray
     elif kind == CovarianceEstimation.MULTI_NDT:
         found = [result.T_map_sensor[:2, 3]]
         for pose in _offset_poses(result, rules):
-            found.append(matcher.align(scan, pose).T_map_sensor[:2, 3])
+            found.append(matcher.align(scan, pose, prepared=True).T_map_sensor[:2, 3])
         n = len(found)
         cov = _weighted(np.array(found), np.full(n, 1.0 / n)) * (n - 1) / n
     else:
@@ -198,7 +198,7 @@ def autoware_align(
     far = float(np.sqrt((scan * scan).sum(axis=1)).max())
     if far < rules.required_distance_m:
         return None, AutowareVerdict(True, far, len(scan))
-    result = matcher.align(scan, T_map_sensor_init)
+    result = matcher.align(scan, T_map_sensor_init, prepared=True)
     init = np.asarray(T_map_sensor_init, dtype=np.float64)
     iteration_ok = result.iterations < matcher.config.max_iterations
     osc = count_oscillation(result.positions)

@@ -168,11 +168,12 @@ class NdtMatcher:
         src = np.ascontiguousarray(scan_points, dtype=np.float64) if prepared else self.prepare_scan(scan_points)
         return self._score(src, t, self.threads_for(len(src)))
 
-    def align(self, scan_points: npt.ArrayLike, T_map_sensor_init: npt.ArrayLike) -> NdtResult:
-        """Align a scan to the map from an initial pose, as PCL's ``align`` does."""
+    def align(self, scan_points: npt.ArrayLike, T_map_sensor_init: npt.ArrayLike, prepared: bool = False) -> NdtResult:
+        """Align a scan to the map from an initial pose, as PCL's ``align`` does (the scan is filtered first unless
+        ``prepared``)."""
         T_map_sensor_start = check_transform(T_map_sensor_init, "the initial pose")
         t0 = time.perf_counter()
-        src = self.prepare_scan(scan_points)
+        src = np.ascontiguousarray(scan_points, dtype=np.float64) if prepared else self.prepare_scan(scan_points)
         t1 = time.perf_counter()
         result = self._newton(src, T_map_sensor_start)
         t2 = time.perf_counter()
