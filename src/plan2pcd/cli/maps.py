@@ -61,7 +61,10 @@ def match(
         bool, typer.Option("--search-initial", help="--init is rough: search around it (random, then TPE "
                                                     "particles, each aligned; the best NVTL wins).")
     ] = False,
-    particles: Annotated[int, typer.Option(help="--search-initial: particles (alignments).")] = 100,
+    particles: Annotated[
+        int | None, typer.Option(help="--search-initial: particles (alignments), the first half random [default: "
+                                      "100; 200 with --judge autoware, as ndt_scan_matcher's particles_num].")
+    ] = None,
     search_radius: Annotated[float, typer.Option(help="--search-initial: x and y within this of --init, m.")] = 2.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
@@ -80,6 +83,7 @@ def match(
                              f"--judge {judge.value}")  # fmt: skip
     found = None
     verdict = None
+    n_particles = particles if particles is not None else (200 if judge == Judge.AUTOWARE else 100)
     if judge == Judge.AUTOWARE and not search_initial:
         from plan2pcd.localization.judge import autoware_match_files
 
@@ -89,9 +93,14 @@ def match(
         from plan2pcd.localization.initial import search_initial as search_around
         from plan2pcd.localization.matcher import NdtMatcher
 
-        found = search_around(NdtMatcher(read_pcd(map_pcd).points, config), read_pcd(scan_pcd).points,
-                              parse_pose(init, degrees=deg), particles=particles, startup=particles // 2,
-                              radius_m=search_radius)  # fmt: skip
+        scan = read_pcd(scan_pcd).points
+        if preprocess:  # ndt_align_srv aligns the preprocessed scan, as the scan matcher does
+            from plan2pcd.localization.config import AutowareRules
+            from plan2pcd.localization.judge import preprocess as autoware_preprocess
+
+            scan = autoware_preprocess(scan, AutowareRules())
+        found = search_around(NdtMatcher(read_pcd(map_pcd).points, config), scan, parse_pose(init, degrees=deg),
+                              particles=n_particles, startup=n_particles // 2, radius_m=search_radius)  # fmt: skip
         result = found.best
     else:
         result = match_files(map_pcd, scan_pcd, parse_pose(init, degrees=deg), config)
