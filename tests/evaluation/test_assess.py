@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -58,8 +59,13 @@ def test_room_passes_corridor_is_weak_along_its_length(site: tuple[Path, object]
     assert [p.name for p in files] == ["heatmap.png", "cells.csv", "cells.geojson", "summary.json"]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["cells"] == len(a.cells) and summary["share_localized"] == pytest.approx(a.share_localized, 1e-3)
-    geo = json.loads((tmp_path / "out" / "cells.geojson").read_text())
+    def strict(text: str) -> Any:  # JSON has no NaN or Infinity: a cell without an ellipse writes null
+        return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+
+    geo = strict((tmp_path / "out" / "cells.geojson").read_text())
+    strict((tmp_path / "out" / "summary.json").read_text())
     assert len(geo["features"]) == len(a.cells)
+    assert any(f["properties"]["ellipse_m"][0] is None for f in geo["features"])
     assert (tmp_path / "out" / "cells.csv").read_text().count("\n") == len(a.cells) + 1
     with pytest.raises(OutputError, match="exists"):
         write_assessment(tmp_path / "out", a, res.recipe)  # type: ignore[attr-defined]

@@ -280,7 +280,7 @@ def assess(
 ) -> None:
     """Where on the floor NDT holds: a grid of simulated scans aligned to the map from drifted starts; a heat map
     over the drawing, the cells as CSV and GeoJSON, and a summary with the worst places."""
-    from plan2pcd.evaluation.assess import AssessConfig, assess_map, write_assessment
+    from plan2pcd.evaluation.assess import AssessConfig, assess_map, json_safe, write_assessment
     from plan2pcd.io.pcd import read_pcd
     from plan2pcd.recipe.model import load_recipe
     from plan2pcd.simulation.scene import load_scene
@@ -304,7 +304,7 @@ def assess(
         a = assess_map(read_pcd(map_pcd).points, rec, load_scene(scene) if scene else None, cfg, scheduler,
                        progress=lambda done, total: bar.update(task, completed=done, total=total))  # fmt: skip
     write_assessment(out, a, rec, force)
-    s = a.summary()
+    s = json_safe(a.summary())
     if json_out:
         print_json(s)
         return
@@ -316,5 +316,5 @@ def assess(
         typer.echo(f"  initial pose search from {initial_radius / 2:g} m off, any heading: found at "
                    f"{s['initial_pose_found']:.0%} of the places")  # fmt: skip
     for w in s["worst"]:
-        typer.echo(f"  ({w['x']:g}, {w['y']:g}) m: {w['pass_rate']:.0%} pass, median error "
-                   f"{w['error_m_median']:.3f} m: {w['advice']}")
+        error = "no start matched" if w["error_m_median"] is None else f"median error {w['error_m_median']:.3f} m"
+        typer.echo(f"  ({w['x']:g}, {w['y']:g}) m: {w['pass_rate']:.0%} pass, {error}: {w['advice']}")

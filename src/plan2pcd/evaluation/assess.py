@@ -514,6 +514,18 @@ def _distributed(pts: FloatArray, model: Model | Scene, xy: FloatArray, cfg: Ass
 # --- outputs --------------------------------------------------------------------------------------------------------
 
 
+def json_safe(value: Any) -> Any:
+    """``value`` with every NaN or infinite float as None: JSON has no such numbers (a cell without a passing
+    start has no ellipse; one whose starts were all skipped, no finite error)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    return value
+
+
 def write_assessment(out: str | Path, a: Assessment, recipe: BuildRecipe | None = None,
                      force: bool = False) -> list[Path]:  # fmt: skip
     """``heatmap.png`` (the pass rate over the drawing, with the ellipses), ``cells.csv``, ``cells.geojson`` and
@@ -525,8 +537,8 @@ def write_assessment(out: str | Path, a: Assessment, recipe: BuildRecipe | None 
     files = [
         (folder / "heatmap.png", heatmap_png(a, recipe)),
         (folder / "cells.csv", a.to_csv().encode()),
-        (folder / "cells.geojson", json.dumps(a.to_geojson(), indent=1).encode()),
-        (folder / "summary.json", json.dumps(a.summary(), indent=1).encode()),
+        (folder / "cells.geojson", json.dumps(json_safe(a.to_geojson()), indent=1, allow_nan=False).encode()),
+        (folder / "summary.json", json.dumps(json_safe(a.summary()), indent=1, allow_nan=False).encode()),
     ]
     write_files_atomic(files, force)
     return [p for p, _ in files]
