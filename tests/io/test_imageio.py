@@ -131,3 +131,16 @@ def test_png_orientation_is_read_without_decoding_the_pixels(tmp_path: Path, gre
     monkeypatch.setattr(PngImagePlugin.PngImageFile, "load", no_decoding)
     info = probe(tmp_path / "rot.png")  # an A0 PNG took 0.8 s to probe when Pillow decoded it for its EXIF
     assert (info.width, info.height, info.orientation) == (200, 150, 6)
+
+
+def test_partial_alpha_is_composited_over_white_paper(tmp_path: Path) -> None:
+    # Every grey level at every alpha: round(c a / 255 + 255 - a), for RGBA and for grey + alpha PNGs.
+    c = np.repeat(np.arange(256, dtype=np.uint8), 256).reshape(256, 256)
+    a = np.tile(np.arange(256, dtype=np.uint8), 256).reshape(256, 256)
+    want = np.round(c * (a / 255.0) + 255.0 - a).astype(np.uint8)
+    cv2.imwrite(str(tmp_path / "rgba.png"), np.dstack([c, c, c, a]))
+    Image.fromarray(np.dstack([c, a]), mode="LA").save(tmp_path / "la.png")
+    np.testing.assert_array_equal(read_drawing(tmp_path / "rgba.png"), want)
+    np.testing.assert_array_equal(read_drawing(tmp_path / "la.png"), want)
+    colour = read_drawing(tmp_path / "rgba.png", colour=True)
+    np.testing.assert_array_equal(colour, np.dstack([want, want, want]))

@@ -177,15 +177,22 @@ def _read_with_alpha(path: Path, colour: bool) -> npt.NDArray[np.uint8] | None:
     if img.ndim == 2:
         return np.asarray(img if not colour else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
     if img.shape[2] == 2:  # grey + alpha
-        grey, alpha = img[..., 0].astype(np.float32), img[..., 1].astype(np.float32) / 255.0
-        out = (grey * alpha + 255.0 * (1.0 - alpha)).round().astype(np.uint8)
+        out = _over_white(np.ascontiguousarray(img[..., 0]), np.ascontiguousarray(img[..., 1]))
         return np.asarray(out if not colour else cv2.cvtColor(out, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
-    bgr = img[..., :3].astype(np.float32)
     if img.shape[2] == 4:
-        alpha = img[..., 3:4].astype(np.float32) / 255.0
-        bgr = bgr * alpha + 255.0 * (1.0 - alpha)
-    out = bgr.round().astype(np.uint8)
+        alpha = np.ascontiguousarray(img[..., 3])
+        out = cv2.merge([_over_white(np.ascontiguousarray(img[..., k]), alpha) for k in range(3)])
+    else:
+        out = img[..., :3]
     return np.asarray(out if colour else cv2.cvtColor(out, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
+
+
+def _over_white(channel: npt.NDArray[np.uint8], alpha: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """A channel composited over white paper: ``round(c a / 255) + 255 - a``, in OpenCV's 8-bit arithmetic (the
+    same values as in floating point: ``c a / 255`` is never halfway between two integers), several times faster
+    than numpy's float on a large sheet."""
+    blended = cv2.multiply(channel, alpha, scale=1.0 / 255.0)
+    return np.asarray(cv2.add(blended, cv2.subtract(np.full_like(alpha, 255), alpha)), dtype=np.uint8)
 
 
 def file_sha256(path: Path) -> str:
