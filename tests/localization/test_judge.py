@@ -184,3 +184,20 @@ def test_cli_judges(tmp_path: Path, capsys: pytest.CaptureFixture[str],
         assert main(["match", *pcds, *args]) == 1
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("plan2pcd: error: ") and expected in err[0], err
+
+
+def test_the_iteration_limit_rejects_unless_the_path_oscillates(
+    hall: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    points, scan, truth = hall
+    matcher = NdtMatcher(points, NdtConfig.create(judge="autoware", max_iterations=2))
+    start = truth @ matrix_from_xyzrpy(0.5, 0.0, 0, 0, 0, 0)
+    result, verdict = autoware_align(matcher, scan, start, seed=0)
+    assert result is not None and result.iterations == 2
+    assert not verdict.iteration_ok and not verdict.oscillating and not verdict.accepted
+    assert "iteration limit (2)" in verdict.reason
+    # With a threshold under the path's reversals, the same limit no longer rejects (ndt_scan_matcher's rule).
+    _, lenient = autoware_align(matcher, scan, start, AutowareRules(oscillation_threshold=0, nvtl_threshold=0.0),
+                                seed=0)  # fmt: skip
+    assert lenient.oscillating == (lenient.oscillation > 0)
+    assert lenient.accepted == lenient.oscillating

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from plan2pcd.cli.app import app
-from plan2pcd.cli.options import default_of, print_json
+from plan2pcd.cli.options import JudgeResolution, default_of, print_json
 from plan2pcd.errors import ParameterError
 from plan2pcd.localization.config import NdtConfig
 from plan2pcd.modes import Judge, LengthUnit, NeighborSearch, UpAxis
@@ -27,9 +27,7 @@ def match(
         Judge, typer.Option(help="Whose NDT: PCL 1.13's, or Autoware Universe's (tier4 ndt_omp's multigrid NDT "
                                  "and ndt_scan_matcher's acceptance rules).")
     ] = Judge.PCL,
-    resolution: Annotated[
-        float | None, typer.Option(help="Map voxel side, metres [default: 1.0; 2.0 with --judge autoware].")
-    ] = None,
+    resolution: JudgeResolution = None,
     leaf: Annotated[
         float | None,
         typer.Option(help="Scan voxel grid filter, metres, 0: off [default: 2.0; 0 with --judge autoware].")

@@ -7,7 +7,7 @@ import dataclasses
 import enum
 import json
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 from pydantic import BaseModel
@@ -22,6 +22,11 @@ HEIGHT = "Height"
 OUT = "Output"
 NDT = "NDT"
 SOURCE = "CAD, PDF, IFC and occupancy maps"
+
+# NDT's voxel side where its default follows the judge (NdtConfig.create takes None as the judge's default).
+JudgeResolution = Annotated[
+    float | None, typer.Option("--resolution", help="NDT voxel side, metres [default: 1.0; 2.0 with --judge autoware].")
+]
 
 
 def default_of(model: type[BaseModel], name: str) -> Any:

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from plan2pcd.cli.app import app, experiment_app
-from plan2pcd.cli.options import default_of, floats, parse_pair, print_json, progress_console
+from plan2pcd.cli.options import JudgeResolution, default_of, floats, parse_pair, print_json, progress_console
 from plan2pcd.errors import ParameterError
 from plan2pcd.evaluation.rules import FailureRules
 from plan2pcd.localization.config import NdtConfig
@@ -99,9 +99,7 @@ def evaluate(
         Judge, typer.Option(help="Whose NDT and rules: PCL's (a failure by --min-tp and --max-jump), or Autoware "
                                  "Universe's ndt_scan_matcher (its preprocessing, required_distance, NVTL 2.3).")
     ] = Judge.PCL,
-    resolution: Annotated[
-        float | None, typer.Option(help="NDT voxel side, metres [default: 1.0; 2.0 with --judge autoware].")
-    ] = None,
+    resolution: JudgeResolution = None,
     leaf: Annotated[
         float | None, typer.Option(help="Scan voxel grid filter, metres [default: 2.0; --judge autoware "
                                         "preprocesses as autoware_launch does instead].")
@@ -290,12 +288,11 @@ def assess(
         raise ParameterError("expected the map's recipe (--drawing map.yaml) or the building's scene (--scene), "
                              "got neither")  # fmt: skip
     rec = load_recipe(drawing) if drawing is not None else None
+    given = {"leaf_m": leaf, "autoware_leaf_m": preprocess_leaf, "required_distance_m": required_distance}
     cfg = AssessConfig(spacing_m=spacing, headings=headings, trials=trials, drift_m=drift, drift_deg=drift_deg,
-                       max_error_m=max_error, resolution_m=resolution, leaf_m=1.0 if leaf is None else leaf,
-                       seed=seed, judge=judge.value, initial_particles=initial_particles,
-                       initial_radius_m=initial_radius,
-                       autoware_leaf_m=3.0 if preprocess_leaf is None else preprocess_leaf,
-                       required_distance_m=10.0 if required_distance is None else required_distance)  # fmt: skip
+                       max_error_m=max_error, resolution_m=resolution, seed=seed, judge=judge.value,
+                       initial_particles=initial_particles, initial_radius_m=initial_radius,
+                       **{k: v for k, v in given.items() if v is not None})  # AssessConfig's defaults otherwise
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     with Progress(TextColumn("places"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),

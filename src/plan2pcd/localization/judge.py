@@ -54,6 +54,7 @@ class AutowareVerdict:
     iterations: int = 0
     iteration_ok: bool = False  # fewer iterations than max_iterations
     oscillation: int = 0  # the longest run of reversals of the path
+    oscillating: bool = False  # ... longer than the rules' threshold (then the iteration limit does not reject)
     score: float = 0.0  # NVTL or TP, as converged_param says
     score_ok: bool = False
     accepted: bool = False  # is_converged: the pose is published
@@ -71,7 +72,7 @@ class AutowareVerdict:
         why = []
         if not self.score_ok:
             why.append(f"score {self.score:.3f} not above the threshold")
-        if not self.iteration_ok and self.oscillation <= 10:
+        if not (self.iteration_ok or self.oscillating):
             why.append(f"reached the iteration limit ({self.iterations})")
         return "; ".join(why)
 
@@ -207,11 +208,12 @@ def autoware_align(
     else:
         score, threshold = result.transformation_probability, rules.tp_threshold
     score_ok = score > threshold
-    accepted = (iteration_ok or osc > rules.oscillation_threshold) and score_ok
+    oscillating = osc > rules.oscillation_threshold
+    accepted = (iteration_ok or oscillating) and score_ok
     dist = float(np.linalg.norm(result.T_map_sensor[:3, 3] - init[:3, 3]))
     cov = estimate_covariance(matcher, result, scan, rules)
     verdict = AutowareVerdict(
-        False, far, len(scan), result.iterations, bool(iteration_ok), osc, float(score), bool(score_ok),
+        False, far, len(scan), result.iterations, bool(iteration_ok), osc, oscillating, float(score), bool(score_ok),
         bool(accepted), dist, dist > rules.initial_to_result_distance_tolerance_m,
         ((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
     )  # fmt: skip
