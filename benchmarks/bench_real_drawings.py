@@ -9,7 +9,7 @@ default: Otsu binarization, no colour selection, no cleanup. The map's wall poin
 ``plan2pcd.evaluation.traced.wall_scores`` against the traced walls: precision (share of map points within the
 tolerance of a traced wall) and recall (share of traced wall length within the tolerance of a map point).
 
-Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|survey] [--ink all|classify]
+Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|faces|survey|auto] [--ink all|classify]
 [--scanned] [--json]`` (``--ink classify`` keeps only the ink told apart as walls and columns)
 (``--walls survey`` needs Open3D; ``--accept-partial`` builds the surveys that cover too little of the building
 instead of refusing them). Progress goes to stderr; the table (or JSON) to stdout.
@@ -41,6 +41,7 @@ from plan2pcd.evaluation.traced import (
     rmf_levels,
     wall_scores,
 )
+from plan2pcd.modes import WallMode
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAP_M = 0.1
@@ -143,7 +144,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--walls", choices=["fill", "outline", "survey", "auto"], default="fill",
+    ap.add_argument("--walls", choices=[m.value for m in WallMode], default="fill",
                     help="wall mode (default fill)")
     ap.add_argument("--ink", choices=["all", "classify"], default="all",
                     help="all: every pixel of ink is wall (the default); classify: only walls and columns")

@@ -215,7 +215,7 @@ def main() -> None:
           f"{clear.min():.2f} m; simulated in {time.perf_counter() - t:.0f} s")  # fmt: skip
 
     modes = [("fill", {"walls": "fill"}), ("outline --floor", {"walls": "outline", "floor": True}),
-             ("survey", {"walls": "survey"})]  # fmt: skip
+             ("faces", {"walls": "faces"}), ("survey", {"walls": "survey"})]  # fmt: skip
     if "auto" in {m.value for m in WallMode}:
         modes.append(("auto", {"walls": "auto"}))
     h = grey.shape[0]

@@ -18,8 +18,9 @@ class WallMode(str, Enum):
 
     FILL = "fill"  # every pixel of wall ink (the paper's method)
     OUTLINE = "outline"  # only the ink pixels that touch free space: the surfaces a LiDAR sees
+    FACES = "faces"  # the outline's faces toward the building's inside, over its floor: what a robot there sees
     SURVEY = "survey"  # what a LiDAR sees: scans cast from a grid of poses in the drawing's extruded model
-    AUTO = "auto"  # survey where it covers the walls, else outline with a floor; the report says which and why
+    AUTO = "auto"  # faces where the walls enclose free space, else outline; the report says which and why
 
 
 class PcdEncoding(str, Enum):

@@ -219,8 +219,9 @@ def build(
             help=help_default(
                 Sampling,
                 "walls",
-                "fill: every wall pixel; outline: wall faces only; survey: what a LiDAR sees; auto: survey where "
-                "it sees the walls, else outline with floor.",
+                "fill: every wall pixel (the paper's); outline: wall faces only; faces: the faces toward the "
+                "building's inside, over its floor; survey: what a virtual LiDAR sees; auto: faces where the walls "
+                "enclose free space, else outline.",
             ),
             rich_help_panel=SAMPLING,
         ),

@@ -71,3 +71,46 @@ def interior_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDA
     cv2.floodFill(flood, ff_mask, (0, 0), 2)
     outside = flood[1:-1, 1:-1] == 2
     return np.asarray(~outside & (occ == 0), dtype=np.bool_)
+
+
+def without_pockets(free: npt.NDArray[np.bool_], min_cells: float) -> npt.NDArray[np.bool_]:
+    """``free`` without its 4-connected parts of fewer than ``min_cells`` cells."""
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(free.astype(np.uint8), connectivity=4)
+    keep = stats[:, cv2.CC_STAT_AREA] >= min_cells
+    keep[0] = False
+    return np.asarray(keep[labels], dtype=np.bool_)
+
+
+def building_inside(occupied: npt.NDArray[np.uint8], close_cells: int, min_cells: float,
+                    min_width_cells: float) -> npt.NDArray[np.bool_]:  # fmt: skip
+    """The free space a robot inside the building moves in (cells, 1 = wall in ``occupied``): the interior of
+    :func:`interior_cells`, without its parts smaller than ``min_cells`` or nowhere wider than
+    ``min_width_cells`` (the gap between a wall's two lines, the inside of a symbol or a letter)."""
+    inside = interior_cells(occupied, close_cells)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(inside.astype(np.uint8), connectivity=4)
+    if count <= 1:
+        return inside
+    # 2 x the distance to the nearest wall cell: the width of the free space at a cell
+    width = 2.0 * cv2.distanceTransform(inside.astype(np.uint8), cv2.DIST_L2, 5)
+    widest = np.zeros(count, dtype=np.float64)
+    np.maximum.at(widest, labels.ravel(), width.ravel())
+    keep = (stats[:, cv2.CC_STAT_AREA] >= min_cells) & (widest > min_width_cells)
+    keep[0] = False
+    return np.asarray(keep[labels], dtype=np.bool_)
+
+
+def facing_inside(cells: npt.NDArray[np.int64], inside: npt.NDArray[np.bool_],
+                  back_cells: float) -> npt.NDArray[np.bool_]:  # fmt: skip
+    """Which wall points a robot inside can see, by their cells ((N, 2): column, row on the grid of
+    ``inside``): those in a cell beside one of the inside (8 neighbours), and those with no cell of the inside
+    within ``back_cells`` (ink the building's inside tells nothing about: kept). The others are the back faces
+    of walls whose front faces the inside: the outer face of an outer wall, the far line of a double line."""
+    h, w = inside.shape
+    grid = inside.astype(np.uint8)
+    near = cv2.dilate(grid, np.ones((3, 3), np.uint8)) > 0
+    dist = cv2.distanceTransform((grid == 0).astype(np.uint8), cv2.DIST_L2, 5)
+    col, row = cells[:, 0], cells[:, 1]
+    on = (col >= 0) & (row >= 0) & (col < w) & (row < h)
+    c, r = np.clip(col, 0, w - 1), np.clip(row, 0, h - 1)
+    seen = near[r, c] | (dist[r, c] > back_cells)
+    return np.asarray(~on | seen, dtype=np.bool_)

@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from plan2pcd.drawing.extrude import interior_cells
+from plan2pcd.drawing.extrude import interior_cells, without_pockets
 from plan2pcd.errors import DrawingError
 from plan2pcd.geometry.calibration import PixelToMap
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy, transform_points
@@ -126,14 +126,6 @@ def _rooms(inside: npt.NDArray[np.bool_], dist_m: FloatArray, door_m: float) -> 
     return rooms, count - 1
 
 
-def _without_pockets(free: npt.NDArray[np.bool_], min_cells: float) -> npt.NDArray[np.bool_]:
-    """``free`` without its 4-connected parts of fewer than ``min_cells`` cells."""
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(free.astype(np.uint8), connectivity=4)
-    keep = stats[:, cv2.CC_STAT_AREA] >= min_cells
-    keep[0] = False
-    return np.asarray(keep[labels], dtype=np.bool_)
-
-
 def survey_plan(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tuple[int, int], spacing_m: float,
                 clearance_m: float, close_m: float, seeds_m: list[tuple[float, float]] | None = None,
                 door_m: float = 1.0, min_clearance_m: float = 0.25,
@@ -165,7 +157,7 @@ def survey_plan(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tup
         enclosed = inside | interior_cells(occ8, max(1, round(close_m / cell_m)))
     else:
         inside = enclosed = interior_cells(occ8, max(1, round(close_m / cell_m)))
-    enclosed = _without_pockets(enclosed, min_room_m2 / cell_m**2)
+    enclosed = without_pockets(enclosed, min_room_m2 / cell_m**2)
     rooms, count = _rooms(inside, dist, door_m)
     free = inside & (dist >= clearance_m)
     step = max(1, round(spacing_m / cell_m))

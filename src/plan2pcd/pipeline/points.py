@@ -18,10 +18,10 @@ import numpy.typing as npt
 from plan2pcd.drawing.classify import InkClasses, classify_ink
 from plan2pcd.drawing.cleanup import check_wall_fraction, outline, wall_mask
 from plan2pcd.drawing.colours import all_ink_classes, colour_labels, with_colour_classes
-from plan2pcd.drawing.extrude import extrude, interior_cells, levels_in, z_levels
+from plan2pcd.drawing.extrude import building_inside, extrude, facing_inside, interior_cells, levels_in, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
 from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
-from plan2pcd.drawing.survey import SurveyResult, Triangles, survey_points, wall_model
+from plan2pcd.drawing.survey import Triangles, survey_points, wall_model
 from plan2pcd.drawing.vectors import sample_strokes, stroke_triangles
 from plan2pcd.errors import DrawingError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
@@ -39,7 +39,6 @@ from plan2pcd.pipeline.sources import (
 from plan2pcd.pipeline.walls import DrawingWalls, StepTimer
 from plan2pcd.recipe.files import drawing_frame
 from plan2pcd.recipe.model import BuildRecipe, Extrusion
-from plan2pcd.validation import revised
 
 FloatArray = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.uint8]
@@ -98,22 +97,6 @@ def sheet_figures(mask: npt.NDArray[np.uint8], offset: tuple[int, int]) -> dict[
     if title is not None:
         options.append("--ignore " + ",".join(map(str, title)))
     return {"skew_deg": skew, "frame_inside_px": frame, "title_block_px": title, "suggested_options": options}
-
-
-def _try_survey(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe,
-                parts: list[tuple[Mask, Spans]],
-                model: Triangles | None = None) -> tuple[SurveyResult | None, str]:  # fmt: skip
-    """``--walls auto``: the survey if the drawing has free space to survey and the survey sees at least
-    ``survey_min_coverage`` of its walls (never a partial survey), else None; and why, in words."""
-    strict = revised(recipe, sampling={"survey_accept_partial": False})
-    try:
-        survey = survey_points(mask, to_map, offset, strict, parts, model)
-    except DrawingError as exc:
-        return None, f"outline with floor, because the survey could not be used: {exc}"
-    except ImportError:  # the survey casts rays with Open3D, an optional dependency
-        return None, "outline with floor, because the survey needs Open3D (pip install 'plan2pcd[open3d]')"
-    return survey, (f"survey: the drawing has free space inside, and the survey saw {survey.coverage:.0%} of its "
-                    f"walls from {len(survey.poses_xy)} poses")  # fmt: skip
 
 
 def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingWalls:
@@ -228,24 +211,15 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     mask, to_map, scale, (x0, y0, _, _) = walls.wall_mask, walls.pixel_to_map, walls.scale, walls.crop_px
     gap = recipe.sampling.gap_m
     survey_poses_xy = np.empty((0, 2))
-    mode, survey, reason = recipe.sampling.walls, None, ""
-    if mode is WallMode.AUTO:
-        with step("sample"):
-            survey, reason = _try_survey(_survey_mask(walls, recipe), to_map, (x0, y0), recipe,
-                                         _survey_parts(walls, recipe.extrusion),
-                                         _exact_model(walls, recipe))  # fmt: skip
-        mode = WallMode.SURVEY if survey is not None else WallMode.OUTLINE
-        if survey is None:  # outline walls over a floor: what a LiDAR sees of a building, without the survey
-            recipe = revised(recipe, extrusion={"floor": True})
-    surface = outline(mask) if mode is WallMode.OUTLINE else mask
+    mode = WallMode.FACES if recipe.sampling.walls is WallMode.AUTO else recipe.sampling.walls
+    surface = outline(mask) if mode in (WallMode.OUTLINE, WallMode.FACES) else mask
     ext = recipe.extrusion
     class_points: dict[InkClass, int] = {}
     if mode is WallMode.SURVEY:
 
         with step("sample"):
-            survey = survey if survey is not None else survey_points(
-                _survey_mask(walls, recipe), to_map, (x0, y0), recipe, _survey_parts(walls, ext),
-                _exact_model(walls, recipe))
+            survey = survey_points(_survey_mask(walls, recipe), to_map, (x0, y0), recipe, _survey_parts(walls, ext),
+                                   _exact_model(walls, recipe))  # fmt: skip
             figures = survey.figures
             survey_poses_xy = survey.poses_xy
             points = jitter(survey.points, recipe.sampling.jitter_m, recipe.sampling.seed)
@@ -279,9 +253,13 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                     cells += len(samples.cells)
                     added_points += len(added)
                     union_samples = samples if len(walls.parts) == 1 else None
-            wall_xy = np.concatenate([xy[:, :2] for _, xy in xy_parts + sections] or [np.empty((0, 2))])
             floor_xy = np.empty((0, 2))
-            if ext.floor:
+            faces: dict[str, Any] = {}
+            if mode is WallMode.FACES:
+                xy_parts, sections, floor_xy, faces = _facing_inside(walls, recipe, xy_parts, sections, cell_px,
+                                                                     offset)  # fmt: skip
+            wall_xy = np.concatenate([xy[:, :2] for _, xy in xy_parts + sections] or [np.empty((0, 2))])
+            if ext.floor and mode is not WallMode.FACES:
                 if walls.free_mask is not None:
                     floor_xy = _known_floor_points(walls.free_mask, cell_px, offset, to_map)
                 else:
@@ -314,6 +292,7 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             "wall_points_2d": len(wall_xy),
             "z_levels": len(levels),
             "floor_points": len(floor_xy),
+            **faces,
         }
     if walls.ink_classes is not None or walls.vector is not None:
         top = ext.height_m if mode is WallMode.SURVEY else float(levels[-1])
@@ -326,8 +305,7 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             for cls, part in walls.parts
         }  # fmt: skip
     if recipe.sampling.walls is WallMode.AUTO:
-        figures["walls_chosen"] = mode.value + (" with floor" if mode is WallMode.OUTLINE else "")
-        figures["walls_reason"] = reason
+        figures.update(_auto_choice(figures, recipe))
     if walls.sheet is not None:
         figures["sheet"] = walls.sheet
     if walls.source:
@@ -338,6 +316,19 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     return DrawingPoints(points, wall_xy, to_map, scale, mask, walls.crop_px, walls.info, walls.drawing_sha256,
                          walls.image, walls.wall_pixels, figures, survey_poses_xy, walls.ink_classes,
                          walls.grey_strokes)  # fmt: skip
+
+
+def _auto_choice(figures: dict[str, Any], recipe: BuildRecipe) -> dict[str, str]:
+    """``--walls auto``: faces where the walls enclose free space, else every face (outline, no floor); in the
+    report, which and why."""
+    if figures["inside_m2"] > 0:
+        why = (f"faces: the walls enclose {figures['inside_m2']:,.0f} m2 of free space; the faces toward it and "
+               f"its floor are in the map, {figures['hidden_face_points']:,} points on the backs of walls are not")
+        return {"walls_chosen": "faces", "walls_reason": why}
+    why = (f"outline: the walls enclose no free space (openings up to --floor-close "
+           f"{recipe.extrusion.floor_close_m:g} m closed), so every face is in the map and there is no floor; a "
+           "wider --floor-close closes a building with wider openings")
+    return {"walls_chosen": "outline", "walls_reason": why}
 
 
 def _f32(a: FloatArray) -> FloatArray:
@@ -478,6 +469,48 @@ def _classes_of_points(xy: FloatArray, walls: DrawingWalls, to_map: PixelToMap) 
     row = np.clip(np.floor(uv[:, 1]).astype(np.int64), 0, h - 1)
     per_point = lut[nearest[row, col]]
     return {cls: int((per_point == i + 1).sum()) for i, (cls, _) in enumerate(walls.parts)}
+
+
+def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoints, sections: ClassPoints,
+                   cell_px: float, offset: FloatArray,
+                   ) -> tuple[ClassPoints, ClassPoints, FloatArray, dict[str, Any]]:  # fmt: skip
+    """``--walls faces``: the wall points a robot inside the building sees, and the floor it stands on.
+
+    The building's inside is found on the grid of the 2D voxel filter: an occupancy map's known free space, or
+    the free space the walls enclose (openings up to ``floor_close_m`` closed; parts under 1 m2, or nowhere
+    wider than the maximum wall thickness, left out). Wall points are kept in cells beside it, and where it lies
+    farther than a wall's thickness (ink it says nothing of); dropped are the back faces of walls whose front
+    faces the inside, which a LiDAR inside never sees. With both faces of a wall in one NDT voxel, its Gaussian
+    lies inside the wall, off the face the scan sees."""
+    to_map = walls.pixel_to_map
+    cell_m = cell_px * to_map.metres_per_pixel
+    if walls.free_mask is not None:
+        samples = voxel_grid_2d(walls.free_mask, cell_px)
+        share = np.zeros(samples.grid_shape, dtype=np.float64)
+        share[samples.cells[:, 1], samples.cells[:, 0]] = samples.counts / cell_px**2
+        inside = share >= 0.5  # cells mostly known free, as the floor of an occupancy map
+    else:
+        samples = voxel_grid_2d(walls.wall_mask if walls.vector is None else _closed(walls, recipe), cell_px)
+        occupied = np.zeros(samples.grid_shape, dtype=np.uint8)
+        occupied[samples.cells[:, 1], samples.cells[:, 0]] = 1
+        inside = building_inside(occupied, math.ceil(recipe.extrusion.floor_close_m / cell_m), 1.0 / cell_m**2,
+                                 recipe.preprocess.max_wall_thickness_m / cell_m)  # fmt: skip
+    back = recipe.preprocess.max_wall_thickness_m / cell_m + 1.0
+    hidden = 0
+
+    def seen(xy: FloatArray) -> FloatArray:
+        nonlocal hidden
+        uv = to_map.inverse(xy[:, :2]) - offset
+        keep = facing_inside(np.floor(uv / cell_px).astype(np.int64), inside, back)
+        hidden += int((~keep).sum())
+        return xy[keep]
+
+    xy_parts = [(cls, seen(xy)) for cls, xy in xy_parts]
+    sections = [(cls, seen(pts)) for cls, pts in sections]
+    cy, cx = np.nonzero(inside)
+    floor_xy = to_map.apply((np.stack([cx, cy], axis=1) + 0.5) * cell_px + offset)
+    figures = {"inside_m2": round(float(inside.sum()) * cell_m**2, 2), "hidden_face_points": hidden}
+    return xy_parts, sections, floor_xy, figures
 
 
 def _floor_points(samples: CellSamples, recipe: BuildRecipe, offset: FloatArray, to_map: PixelToMap) -> FloatArray:

@@ -36,7 +36,7 @@ class StepTimer:
             self.progress(name)
         t0 = time.perf_counter()
         yield
-        # A step timed twice (the survey that --walls auto tries, then the sampling) counts both times.
+        # A step timed twice counts both times.
         self.timings_s[name] = round(self.timings_s.get(name, 0.0) + time.perf_counter() - t0, 4)
 
 

@@ -229,7 +229,7 @@ class Extrusion(_Section):
     height_m: Annotated[float, Field(gt=0, le=1000.0)] = 3.0
     z_gap_m: Annotated[float, Field(ge=0.001, le=1000.0)] | None = None
     floor: bool = False
-    floor_close_m: Annotated[float, Field(ge=0, le=100.0)] = 2.0
+    floor_close_m: Annotated[float, Field(ge=0, le=100.0)] = 6.0  # a factory's gates (4 m on the sample) close
     ceiling_m: Annotated[float, Field(gt=0, le=1000.0)] | None = None  # --walls survey: a ceiling at this height
     # Heights of the ink classes above z-min (--ink classify, --class): walls and columns go to height_m.
     furniture_height_m: Annotated[float, Field(gt=0, le=1000.0)] = 0.8
