@@ -3,8 +3,8 @@
 Prints each figure beside a reference measured in the same run:
 - the whole build (``build_map``, drawing to PCD file) in a fresh process, wall time and peak memory, beside
   decoding the same PNG alone (``cv2.imread``);
-- the same build with ``--ink classify`` (ink classes told apart by shape), run alternately with the default
-  build, with the classification step's own time;
+- the same build with ``--ink classify`` (ink classes told apart by shape), and with ``--walls faces``, run
+  alternately with the default build, with the classification step's own time;
 - the 2D voxel grid filter (``voxel_grid_2d`` on the wall mask) beside Open3D's ``voxel_down_sample`` (C++)
   on the same wall pixels as 3D points.
 
@@ -67,7 +67,7 @@ import numpy as np
 voxel_grid_2d(np.ones((4, 4), np.uint8), 2.0)
 t1 = time.perf_counter()
 res = build_map(sys.argv[1], sys.argv[2], force=True, metres_per_pixel=float(sys.argv[3]), gap_m=float(sys.argv[4]),
-                min_thickness_px=8, ink=sys.argv[5])
+                min_thickness_px=8, ink=sys.argv[5], walls=sys.argv[6])
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "points": len(res.points),
                   "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
@@ -94,9 +94,10 @@ def main() -> None:
             cv2.imread(str(drawing), cv2.IMREAD_GRAYSCALE)
             decode.append(time.perf_counter() - t)
 
-        def child(ink: str) -> dict[str, Any]:
+        def child(ink: str, walls: str = "fill") -> dict[str, Any]:
             out = subprocess.run(
-                [sys.executable, "-c", CHILD, str(drawing), str(Path(tmp) / "map.pcd"), str(MPP), str(GAP), ink],
+                [sys.executable, "-c", CHILD, str(drawing), str(Path(tmp) / "map.pcd"), str(MPP), str(GAP), ink,
+                 walls],
                 capture_output=True,
                 text=True,
                 check=True,
@@ -104,10 +105,11 @@ def main() -> None:
             return dict(json.loads(out.stdout))
 
         child("classify")  # untimed: numba compiles and caches the classification kernels if it has not yet
-        runs, classified = [], []
-        for _ in range(args.repeats):  # alternately, so that both builds see the same load
+        runs, classified, faced = [], [], []
+        for _ in range(args.repeats):  # alternately, so that the builds see the same load
             runs.append(child("all"))
             classified.append(child("classify"))
+            faced.append(child("all", "faces"))
         build = median([r["build_s"] for r in runs])
         peak = max(r["peak_rss_gb"] for r in runs)
         steps = {k: median([r["timings"][k] for r in runs]) for k in runs[0]["timings"]}
@@ -127,6 +129,12 @@ def main() -> None:
         print(
             f"  peak memory {max(r['peak_rss_gb'] for r in classified):.2f} GB (target <= 2.5 GB); "
             f"points {classified[0]['points']:,}"
+        )
+        build_f = median([r["build_s"] for r in faced])
+        print(
+            f"build_map with --walls faces: median {build_f:.2f} s over {args.repeats} runs (target <= 2.0 s), "
+            f"beside {build:.2f} s for the default build (fill) in the same run; ratio {build_f / build:.2f}x; "
+            f"peak memory {max(r['peak_rss_gb'] for r in faced):.2f} GB; points {faced[0]['points']:,}"
         )
         cli = []
         exe = Path(sys.executable).with_name("plan2pcd")

@@ -20,7 +20,7 @@ class WallMode(str, Enum):
     OUTLINE = "outline"  # only the ink pixels that touch free space: the surfaces a LiDAR sees
     FACES = "faces"  # the outline's faces toward the building's inside, over its floor: what a robot there sees
     SURVEY = "survey"  # what a LiDAR sees: scans cast from a grid of poses in the drawing's extruded model
-    AUTO = "auto"  # faces where the walls enclose free space, else outline; the report says which and why
+    AUTO = "auto"  # survey where it covers the walls, else faces (or outline: nothing enclosed); the report says why
 
 
 class PcdEncoding(str, Enum):

@@ -75,6 +75,27 @@ def test_accept_partial_on_the_command_line(tmp_path: Path, capsys: pytest.Captu
     assert "survey_partial_accepted: true" in (tmp_path / "m.yaml").read_text()
 
 
+def test_walls_auto_surveys_a_closed_building_and_faces_the_rest(tmp_path: Path) -> None:
+    draw_walls(tmp_path / "flat.png", (W, H), FLAT)
+    res = build_map(tmp_path / "flat.png", metres_per_pixel=MPP, walls="auto", survey_spacing_m=2.0)
+    fig = res.report.figures
+    assert fig["walls_chosen"] == "survey" and fig["survey_coverage"] >= 0.9
+    assert fig["walls_reason"].startswith("survey: the drawing has free space inside, and the survey saw")
+    survey = build_map(tmp_path / "flat.png", metres_per_pixel=MPP, walls="survey", survey_spacing_m=2.0)
+    np.testing.assert_array_equal(res.points, survey.points)  # the very survey map
+    # The halls with a seed in one: the survey would see too little, so the faces toward the inside, over its
+    # floor (both halls).
+    draw_walls(tmp_path / "halls.png", (520, 220), HALLS)
+    res = build_map(tmp_path / "halls.png", metres_per_pixel=MPP, walls="auto", survey_seeds_m=[(2.5, 2.2)],
+                    survey_accept_partial=True)  # fmt: skip
+    fig = res.report.figures
+    assert fig["walls_chosen"] == "faces"
+    assert fig["walls_reason"].startswith("faces, because the survey could not be used: the survey saw")
+    faces = build_map(tmp_path / "halls.png", metres_per_pixel=MPP, walls="faces")
+    np.testing.assert_array_equal(res.points, faces.points)
+    assert fig["floor_points"] > 0 and (res.points[:, 0] > 5.5).any()  # both halls, floor included
+
+
 def test_a_step_timed_twice_counts_both_times(monkeypatch: pytest.MonkeyPatch) -> None:
     import plan2pcd.pipeline.walls as walls
 

@@ -12,10 +12,12 @@ def test_paper_experiment_small(tmp_path: Path) -> None:
 
     res = paper_experiment(tmp_path, repetitions=1, dwell_s=0.5, speed_m_s=2.0, gaps=(0.4, 0.2))
     s = {x["map"]: x for x in res.summary}
-    assert {"NonStairway0.4", "Stairway0.4", "rdm_NonStairway0.4", "LiDARmap", "survey0.2"} <= set(s)
-    # The map made by driving a LiDAR scores highest; the survey map from the drawing localizes to centimetres.
+    assert {"NonStairway0.4", "Stairway0.4", "rdm_NonStairway0.4", "LiDARmap", "faces0.2", "survey0.2"} <= set(s)
+    # The map made by driving a LiDAR scores highest; the faces and survey maps from the drawing localize to
+    # centimetres.
     assert s["LiDARmap"]["tp_mean"] == max(x["tp_mean"] for x in res.summary)
-    assert s["survey0.2"]["error_m_median"] < 0.05 and s["survey0.2"]["failures"] == 0
+    for name in ("faces0.2", "survey0.2"):
+        assert s[name]["error_m_median"] < 0.05 and s[name]["failures"] == 0, name
     # The stairway scan adds points to the map.
     assert (tmp_path / "maps" / "Stairway0.4.pcd").stat().st_size > (
         tmp_path / "maps" / "NonStairway0.4.pcd"

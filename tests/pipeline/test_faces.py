@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -130,18 +131,23 @@ def test_an_occupancy_map_faces_its_known_free_space(tmp_path: Path) -> None:
     assert walls > len(got)  # the other wall cells were dropped
 
 
-def test_walls_auto_faces_an_enclosed_building_and_outlines_an_open_drawing(building: Path, tmp_path: Path) -> None:
-    res = build_map(building, metres_per_pixel=MPP, gap_m=GAP, walls="auto")
+def test_walls_auto_faces_where_the_survey_cannot_be_used(building: Path, tmp_path: Path) -> None:
+    """The survey of the building would see too little (one pose, by a wide spacing): auto takes the faces map,
+    and says why; a drawing that encloses nothing gets every face."""
+    pytest.importorskip("open3d")
+    opts: dict[str, Any] = {"metres_per_pixel": MPP, "gap_m": GAP, "survey_spacing_m": 50.0, "survey_clearance_m": 3.0}
+    res = build_map(building, walls="auto", **opts)
     fig = res.report.figures
     assert fig["walls_chosen"] == "faces"
-    assert fig["walls_reason"].startswith(f"faces: the walls enclose {fig['inside_m2']:,.0f} m2 of free space")
-    faces = build_map(building, metres_per_pixel=MPP, gap_m=GAP, walls="faces")
+    assert fig["walls_reason"].startswith("faces, because the survey could not be used: ")
+    assert f"the walls enclose {fig['inside_m2']:,.0f} m2 of free space" in fig["walls_reason"]
+    faces = build_map(building, walls="faces", **opts)
     np.testing.assert_array_equal(res.points, faces.points)  # the very faces map
-    # Two walls that enclose nothing: every face, no floor.
-    draw_walls(tmp_path / "open.png", (600, 400), [(100, 100, 500, 130), (100, 300, 500, 330)])
-    res = build_map(tmp_path / "open.png", metres_per_pixel=MPP, gap_m=GAP, walls="auto", floor_close_m=1.0)
+    # Two walls 7.7 m apart that enclose nothing: no survey, every face, no floor.
+    draw_walls(tmp_path / "open.png", (600, 1000), [(100, 100, 500, 130), (100, 900, 500, 930)])
+    res = build_map(tmp_path / "open.png", walls="auto", floor_close_m=1.0, **opts)
     fig = res.report.figures
     assert fig["walls_chosen"] == "outline" and fig["floor_points"] == 0
     assert "enclose no free space (openings up to --floor-close 1 m closed)" in fig["walls_reason"]
-    outline = build_map(tmp_path / "open.png", metres_per_pixel=MPP, gap_m=GAP, walls="outline", floor_close_m=1.0)
+    outline = build_map(tmp_path / "open.png", walls="outline", floor_close_m=1.0, **opts)
     np.testing.assert_array_equal(res.points, outline.points)

@@ -56,7 +56,7 @@ PANELS = {
     "a_gap": [f"NonStairway{g:g}" for g in GAPS] + ["LiDARmap"],
     "b_tablet": ["NonStairway0.4", "Stairway0.4", "NonStairway0.025", "Stairway0.025"],
     "c_random": ["NonStairway0.4", "rdm_NonStairway0.4", "Stairway0.4", "rdm_Stairway0.4"],
-    "d_walls": ["fill0.2", "outline_floor0.2", "survey0.2", "LiDARmap"],
+    "d_walls": ["fill0.2", "outline_floor0.2", "faces0.2", "survey0.2", "LiDARmap"],
 }
 
 
@@ -123,6 +123,7 @@ def build_maps(out: Path, scene: Any, lidar_map: FloatArray, progress: Callable[
     add("LiDARmap", lidar_map)
     add("fill0.2", maps["NonStairway0.2"] if "NonStairway0.2" in maps else build_map(recipe(0.2)).points)
     add("outline_floor0.2", build_map(recipe(0.2, WallMode.OUTLINE, floor=True)).points)
+    add("faces0.2", build_map(recipe(0.2, WallMode.FACES)).points)
     add("survey0.2", build_map(recipe(0.2, WallMode.SURVEY)).points)
     return maps
 

@@ -21,7 +21,7 @@ from plan2pcd.drawing.colours import all_ink_classes, colour_labels, with_colour
 from plan2pcd.drawing.extrude import building_inside, extrude, facing_inside, interior_cells, levels_in, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
 from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
-from plan2pcd.drawing.survey import Triangles, survey_points, wall_model
+from plan2pcd.drawing.survey import SurveyResult, Triangles, survey_points, wall_model
 from plan2pcd.drawing.vectors import sample_strokes, stroke_triangles
 from plan2pcd.errors import DrawingError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
@@ -39,6 +39,7 @@ from plan2pcd.pipeline.sources import (
 from plan2pcd.pipeline.walls import DrawingWalls, StepTimer
 from plan2pcd.recipe.files import drawing_frame
 from plan2pcd.recipe.model import BuildRecipe, Extrusion
+from plan2pcd.validation import revised
 
 FloatArray = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.uint8]
@@ -97,6 +98,22 @@ def sheet_figures(mask: npt.NDArray[np.uint8], offset: tuple[int, int]) -> dict[
     if title is not None:
         options.append("--ignore " + ",".join(map(str, title)))
     return {"skew_deg": skew, "frame_inside_px": frame, "title_block_px": title, "suggested_options": options}
+
+
+def _try_survey(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe,
+                parts: list[tuple[Mask, Spans]],
+                model: Triangles | None = None) -> tuple[SurveyResult | None, str]:  # fmt: skip
+    """``--walls auto``: the survey if the drawing has free space to survey and the survey sees at least
+    ``survey_min_coverage`` of its walls (never a partial survey), else None; and why, in words."""
+    strict = revised(recipe, sampling={"survey_accept_partial": False})
+    try:
+        survey = survey_points(mask, to_map, offset, strict, parts, model)
+    except DrawingError as exc:
+        return None, f"the survey could not be used: {exc}"
+    except ImportError:  # the survey casts rays with Open3D, an optional dependency
+        return None, "the survey needs Open3D (pip install 'plan2pcd[open3d]')"
+    return survey, (f"survey: the drawing has free space inside, and the survey saw {survey.coverage:.0%} of its "
+                    f"walls from {len(survey.poses_xy)} poses")  # fmt: skip
 
 
 def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> DrawingWalls:
@@ -211,15 +228,22 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     mask, to_map, scale, (x0, y0, _, _) = walls.wall_mask, walls.pixel_to_map, walls.scale, walls.crop_px
     gap = recipe.sampling.gap_m
     survey_poses_xy = np.empty((0, 2))
-    mode = WallMode.FACES if recipe.sampling.walls is WallMode.AUTO else recipe.sampling.walls
+    mode, survey, reason = recipe.sampling.walls, None, ""
+    if mode is WallMode.AUTO:
+        with step("sample"):
+            survey, reason = _try_survey(_survey_mask(walls, recipe), to_map, (x0, y0), recipe,
+                                         _survey_parts(walls, recipe.extrusion),
+                                         _exact_model(walls, recipe))  # fmt: skip
+        mode = WallMode.SURVEY if survey is not None else WallMode.FACES
     surface = outline(mask) if mode in (WallMode.OUTLINE, WallMode.FACES) else mask
     ext = recipe.extrusion
     class_points: dict[InkClass, int] = {}
     if mode is WallMode.SURVEY:
 
         with step("sample"):
-            survey = survey_points(_survey_mask(walls, recipe), to_map, (x0, y0), recipe, _survey_parts(walls, ext),
-                                   _exact_model(walls, recipe))  # fmt: skip
+            survey = survey if survey is not None else survey_points(
+                _survey_mask(walls, recipe), to_map, (x0, y0), recipe, _survey_parts(walls, ext),
+                _exact_model(walls, recipe))
             figures = survey.figures
             survey_poses_xy = survey.poses_xy
             points = jitter(survey.points, recipe.sampling.jitter_m, recipe.sampling.seed)
@@ -305,7 +329,8 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             for cls, part in walls.parts
         }  # fmt: skip
     if recipe.sampling.walls is WallMode.AUTO:
-        figures.update(_auto_choice(figures, recipe))
+        figures.update({"walls_chosen": "survey", "walls_reason": reason} if mode is WallMode.SURVEY
+                       else _auto_faces(figures, recipe, reason))  # fmt: skip
     if walls.sheet is not None:
         figures["sheet"] = walls.sheet
     if walls.source:
@@ -318,16 +343,16 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                          walls.grey_strokes)  # fmt: skip
 
 
-def _auto_choice(figures: dict[str, Any], recipe: BuildRecipe) -> dict[str, str]:
-    """``--walls auto``: faces where the walls enclose free space, else every face (outline, no floor); in the
-    report, which and why."""
+def _auto_faces(figures: dict[str, Any], recipe: BuildRecipe, survey_failed: str) -> dict[str, str]:
+    """``--walls auto`` where the survey could not be used: faces where the walls enclose free space, else every
+    face (outline, no floor); in the report, which and why."""
     if figures["inside_m2"] > 0:
-        why = (f"faces: the walls enclose {figures['inside_m2']:,.0f} m2 of free space; the faces toward it and "
-               f"its floor are in the map, {figures['hidden_face_points']:,} points on the backs of walls are not")
+        why = (f"faces, because {survey_failed}; the walls enclose {figures['inside_m2']:,.0f} m2 of free space, "
+               f"the faces toward it and its floor are in the map, {figures['hidden_face_points']:,} points on the "
+               "backs of walls are not")
         return {"walls_chosen": "faces", "walls_reason": why}
-    why = (f"outline: the walls enclose no free space (openings up to --floor-close "
-           f"{recipe.extrusion.floor_close_m:g} m closed), so every face is in the map and there is no floor; a "
-           "wider --floor-close closes a building with wider openings")
+    why = (f"outline, because {survey_failed}; and the walls enclose no free space (openings up to --floor-close "
+           f"{recipe.extrusion.floor_close_m:g} m closed), so every face is in the map and there is no floor")
     return {"walls_chosen": "outline", "walls_reason": why}
 
 
