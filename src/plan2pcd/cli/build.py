@@ -268,7 +268,7 @@ def build(
         float | None,
         typer.Option(
             help=help_default(
-                Extrusion, "floor_close_m", "Openings narrower than this (m) close the building for --floor."
+                Extrusion, "floor_close_m", "Openings narrower than this (m) close the building for --floor and faces."
             ),
             rich_help_panel=HEIGHT,
         ),
