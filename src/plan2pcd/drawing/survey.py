@@ -20,7 +20,7 @@ from scipy import ndimage
 from plan2pcd.drawing.extrude import interior_cells, without_pockets
 from plan2pcd.errors import DrawingError
 from plan2pcd.geometry.calibration import PixelToMap
-from plan2pcd.geometry.transforms import matrix_from_xyzrpy, transform_points
+from plan2pcd.geometry.transforms import matrix_from_xyzrpy
 from plan2pcd.localization.ndt import voxel_filter
 from plan2pcd.recipe.model import BuildRecipe
 from plan2pcd.simulation.lidar import load_lidar
@@ -186,19 +186,15 @@ def survey_poses(occ: FloatArray, cell_px: float, to_map: PixelToMap, offset: tu
     return survey_plan(occ, cell_px, to_map, offset, spacing_m, clearance_m, close_m, seeds_m).poses_xy
 
 
-def wall_coverage(occ: FloatArray, inside: npt.NDArray[np.bool_], hits_cells: npt.NDArray[np.int64]) -> float:
+def wall_coverage(occ: FloatArray, inside: npt.NDArray[np.bool_], hit_cells: npt.NDArray[np.uint8]) -> float:
     """The share of wall faces that face the free space ``inside`` (wall cells with a 4-neighbour there) and
-    have a ray hit within one cell; ``hits_cells``: (row, col) of the wall hits."""
+    have a ray hit within one cell; ``hit_cells``: 1 where a ray hit a wall (a grid like ``occ``)."""
     occ8 = (occ > 0).astype(np.uint8)
     near_inside = cv2.dilate(inside.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)))
     faces = (occ8 > 0) & (near_inside > 0)
     if not faces.any():
         return 0.0
-    seen = np.zeros(occ8.shape, dtype=np.uint8)
-    h, w = occ8.shape
-    ok = (hits_cells[:, 0] >= 0) & (hits_cells[:, 1] >= 0) & (hits_cells[:, 0] < h) & (hits_cells[:, 1] < w)
-    seen[hits_cells[ok, 0], hits_cells[ok, 1]] = 1
-    seen = cv2.dilate(seen, np.ones((3, 3), np.uint8))
+    seen = cv2.dilate(hit_cells, np.ones((3, 3), np.uint8))
     return float((faces & (seen > 0)).sum() / faces.sum())
 
 
@@ -237,18 +233,25 @@ def survey_points(
         )
     lidar = revised(load_lidar(s.survey_lidar), range_noise_m=0.0)
     rc = Raycaster((v, f), lidar)
-    poses = [matrix_from_xyzrpy(x, y, e.z_min_m + s.survey_height_m, 0.0, 0.0, 0.0) for x, y in xy]
+    z = e.z_min_m + s.survey_height_m
+    poses = [matrix_from_xyzrpy(x, y, z, 0.0, 0.0, 0.0) for x, y in xy]
     rng = np.random.default_rng(s.seed)
-    scans = [
-        transform_points(t, pts.astype(np.float64)) for t, (pts, _) in zip(poses, rc.scans(poses, rng), strict=True)
-    ]
-    pts = np.concatenate(scans)
-    keep = pts[:, 2] <= e.height_m + 1e-6  # nothing above the walls (when there is no ceiling: nothing there)
-    out = voxel_filter(pts[keep], s.gap_m)
-    on_walls = pts[(pts[:, 2] > e.z_min_m + 0.05) & (pts[:, 2] < e.height_m - 0.05)]
-    uv = to_map.inverse(on_walls[:, :2]) - np.asarray(offset, dtype=np.float64)
-    cells = np.floor(uv[:, ::-1] / cell).astype(np.int64)  # (row, col)
-    coverage = wall_coverage(occ, plan.enclosed, cells)
+    # Scan by scan, so that no array holds every ray at once (the airport's survey casts 61 million): the points
+    # below the walls' top, and the cells of the model whose walls they hit (for the coverage).
+    kept: list[FloatArray] = []
+    hit_cells = np.zeros(occ.shape, dtype=np.uint8)
+    h, w = occ.shape
+    origin = np.asarray(offset, dtype=np.float64)
+    for (x, y), (scan, _) in zip(xy, rc.scans(poses, rng), strict=True):
+        pts = scan.astype(np.float64)
+        pts += (x, y, z)  # the pose is a translation: the same numbers as transforming by its matrix
+        kept.append(pts[pts[:, 2] <= e.height_m + 1e-6])  # nothing above the walls (no ceiling: nothing there)
+        on_walls = pts[(pts[:, 2] > e.z_min_m + 0.05) & (pts[:, 2] < e.height_m - 0.05)]
+        rc_cells = np.floor((to_map.inverse(on_walls[:, :2]) - origin)[:, ::-1] / cell).astype(np.int64)
+        ok = (rc_cells[:, 0] >= 0) & (rc_cells[:, 1] >= 0) & (rc_cells[:, 0] < h) & (rc_cells[:, 1] < w)
+        hit_cells[rc_cells[ok, 0], rc_cells[ok, 1]] = 1
+    rays_hit = sum(len(k) for k in kept)
+    coverage = wall_coverage(occ, plan.enclosed, hit_cells)
     cell_m = cell * to_map.metres_per_pixel
     missed = []
     for label in plan.rooms_without_pose:
@@ -256,7 +259,7 @@ def survey_points(
         centre = to_map.apply(np.array([[cc.mean() + 0.5, rr.mean() + 0.5]]) * cell + np.asarray(offset))[0]
         missed.append({"x": round(float(centre[0]), 2), "y": round(float(centre[1]), 2),
                        "area_m2": round(len(rr) * cell_m**2, 2)})  # fmt: skip
-    figures = {"survey_poses": len(poses), "model_triangles": len(f), "rays_hit": int(keep.sum()),
+    figures = {"survey_poses": len(poses), "model_triangles": len(f), "rays_hit": rays_hit,
                "survey_rooms": plan.room_count, "survey_coverage": round(coverage, 4),
                "survey_rooms_missed": missed, "survey_partial_accepted": False}  # fmt: skip
     if coverage < s.survey_min_coverage:
@@ -272,4 +275,7 @@ def survey_points(
                 "to build the partial map"
             )
         figures["survey_partial_accepted"] = True
+    # filtered only once the survey is known to be used: the filter is the longest step, and a refusal (as
+    # --walls auto meets on most open drawings) need not wait for it
+    out = voxel_filter(np.concatenate(kept) if kept else np.empty((0, 3)), s.gap_m)
     return SurveyResult(out, xy, coverage, plan.room_count, missed, figures)
