@@ -3,8 +3,9 @@
 Prints each figure beside a reference measured in the same run:
 - the whole build (``build_map``, drawing to PCD file) in a fresh process, wall time and peak memory, beside
   decoding the same PNG alone (``cv2.imread``);
-- the same build with ``--ink classify`` (ink classes told apart by shape), and with ``--walls faces``, run
-  alternately with the default build, with the classification step's own time;
+- the same build with ``--ink classify`` (ink classes told apart by shape), and with ``--walls fill`` (the
+  paper's method; the default is ``auto``, which takes the faces map on this sheet), run alternately with the
+  default build, with the classification step's own time;
 - the 2D voxel grid filter (``voxel_grid_2d`` on the wall mask) beside Open3D's ``voxel_down_sample`` (C++)
   on the same wall pixels as 3D points.
 
@@ -70,6 +71,7 @@ res = build_map(sys.argv[1], sys.argv[2], force=True, metres_per_pixel=float(sys
                 min_thickness_px=8, ink=sys.argv[5], walls=sys.argv[6])
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "points": len(res.points),
+                  "walls_chosen": res.report.figures.get("walls_chosen"),
                   "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
                   "timings": res.report.timings_s}))
 """
@@ -94,7 +96,7 @@ def main() -> None:
             cv2.imread(str(drawing), cv2.IMREAD_GRAYSCALE)
             decode.append(time.perf_counter() - t)
 
-        def child(ink: str, walls: str = "fill") -> dict[str, Any]:
+        def child(ink: str, walls: str = "auto") -> dict[str, Any]:
             out = subprocess.run(
                 [sys.executable, "-c", CHILD, str(drawing), str(Path(tmp) / "map.pcd"), str(MPP), str(GAP), ink,
                  walls],
@@ -109,7 +111,7 @@ def main() -> None:
         for _ in range(args.repeats):  # alternately, so that the builds see the same load
             runs.append(child("all"))
             classified.append(child("classify"))
-            faced.append(child("all", "faces"))
+            faced.append(child("all", "fill"))
         build = median([r["build_s"] for r in runs])
         peak = max(r["peak_rss_gb"] for r in runs)
         steps = {k: median([r["timings"][k] for r in runs]) for k in runs[0]["timings"]}
@@ -132,9 +134,10 @@ def main() -> None:
         )
         build_f = median([r["build_s"] for r in faced])
         print(
-            f"build_map with --walls faces: median {build_f:.2f} s over {args.repeats} runs (target <= 2.0 s), "
-            f"beside {build:.2f} s for the default build (fill) in the same run; ratio {build_f / build:.2f}x; "
-            f"peak memory {max(r['peak_rss_gb'] for r in faced):.2f} GB; points {faced[0]['points']:,}"
+            f"build_map with --walls fill (the paper's method): median {build_f:.2f} s over {args.repeats} runs, "
+            f"beside {build:.2f} s for the default build (auto: {runs[0]['walls_chosen']}) in the same run; ratio "
+            f"{build / build_f:.2f}x; peak memory {max(r['peak_rss_gb'] for r in faced):.2f} GB; "
+            f"points {faced[0]['points']:,}"
         )
         cli = []
         exe = Path(sys.executable).with_name("plan2pcd")

@@ -64,7 +64,7 @@ def _pcd_header(points: int, width: int | None = None, data: str = "ascii", fiel
 def write_fixture(d: Path) -> None:
     """Every file the table's rows name."""
     draw_walls(d / "plan.png", SIZE_PX, RECTS_PX)
-    build_map(d / "plan.png", d / "map.pcd", metres_per_pixel=0.05, gap_m=0.2, height_m=2.0)
+    build_map(d / "plan.png", d / "map.pcd", metres_per_pixel=0.05, gap_m=0.2, height_m=2.0, walls="fill")
     points: npt.NDArray[np.float64] = read_pcd(d / "map.pcd").points
     raw = (d / "map.pcd").read_bytes()
     # A second, different map (its recipe beside it is map.yaml's: the hash check fails) and a map without one.

@@ -231,7 +231,7 @@ def test_a_window_is_wall_below_the_sill_and_above_the_head_in_the_map(tmp_path:
     ink, _ = _poche_room()
     cv2.imwrite(str(tmp_path / "plan.png"), np.where(ink > 0, 0, 255).astype(np.uint8))
     res = build_map(tmp_path / "plan.png", metres_per_pixel=MPP, gap_m=0.1, ink="classify", sill_m=0.9, head_m=2.1,
-                    height_m=3.0)  # fmt: skip
+                    height_m=3.0, walls="fill")  # fmt: skip
     assert res.report.figures["ink_classes_px"]["window"] > 0
     pts = res.points
     # The drawing's pixel frame: x right from the left edge, y up from the bottom edge (11 m high).

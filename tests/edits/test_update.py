@@ -24,7 +24,7 @@ REGION = np.array([[2.5, 4.0], [7.0, 4.0], [7.0, 5.5], [2.5, 5.5]])  # covers bo
 def site(tmp_path: Path) -> Path:
     draw_walls(tmp_path / "plan.png", (1000, 800), [*ROOM, PILLAR])
     draw_walls(tmp_path / "plan_v2.png", (1000, 800), [*ROOM, PILLAR_MOVED])
-    build_map(tmp_path / "plan.png", tmp_path / "map.pcd", metres_per_pixel=MPP, gap_m=0.1, height_m=2.0)
+    build_map(tmp_path / "plan.png", tmp_path / "map.pcd", metres_per_pixel=MPP, gap_m=0.1, height_m=2.0, walls="fill")
     return tmp_path
 
 

@@ -148,7 +148,7 @@ def test_nav2_map_matches_the_walls(tmp_path: Path) -> None:
     # A closed 6 x 4 m room with 0.2 m walls, drawn at 0.01 m/px on a sheet 1 m wider.
     rects = [(0, 0, 600, 20), (0, 380, 600, 400), (0, 20, 20, 380), (580, 20, 600, 380)]
     draw_walls(tmp_path / "room.png", (700, 500), rects)
-    res = build_map(tmp_path / "room.png", tmp_path / "m.pcd", metres_per_pixel=0.01, origin_px=(0, 400))
+    res = build_map(tmp_path / "room.png", tmp_path / "m.pcd", metres_per_pixel=0.01, origin_px=(0, 400), walls="fill")
     yml = export_nav2(res.recipe, tmp_path / "nav2", resolution_m=0.05)
     meta = yaml.safe_load(yml.read_text())
     assert meta["image"] == "map.pgm" and meta["resolution"] == 0.05 and meta["negate"] == 0

@@ -47,7 +47,7 @@ def _cell_centres(mask: npt.NDArray[np.bool_]) -> set[tuple[float, float]]:
 
 def test_wall_points_at_the_occupied_cells(tmp_path: Path) -> None:
     img = _grid()
-    res = build_map(_write(tmp_path, img), gap_m=RES, height_m=1.0)
+    res = build_map(_write(tmp_path, img), gap_m=RES, height_m=1.0, walls="fill")
     xy = {(round(float(x), 4), round(float(y), 4)) for x, y in res.wall_points_xy}
     assert xy == _cell_centres(img == 0)
     assert res.report.figures["source"]["unknown_cells"] == int((img == 205).sum())
@@ -56,7 +56,7 @@ def test_wall_points_at_the_occupied_cells(tmp_path: Path) -> None:
 def test_floor_only_over_known_free_cells(tmp_path: Path) -> None:
     img = _grid()
     img[10:14, 10:14] = 205  # an unknown patch inside the room: no floor there
-    res = build_map(_write(tmp_path, img), gap_m=RES, height_m=1.0, floor=True)
+    res = build_map(_write(tmp_path, img), gap_m=RES, height_m=1.0, floor=True, walls="fill")
     floor = res.points[res.points[:, 2] == 0.0]
     walls = _cell_centres(img == 0)
     xy = {(round(float(x), 4), round(float(y), 4)) for x, y, _ in floor} - walls

@@ -78,11 +78,11 @@ def test_door_openings_stay_open(plan: Path) -> None:
 
 
 def test_heights_and_counts(plan: Path) -> None:
-    res = build_map(plan, metres_per_pixel=MPP, gap_m=0.2, height_m=2.0, z_min_m=0.2)
+    res = build_map(plan, metres_per_pixel=MPP, gap_m=0.2, height_m=2.0, z_min_m=0.2, walls="fill")
     z = np.unique(res.points[:, 2].round(4))
     np.testing.assert_allclose(z, np.arange(0.2, 2.0 + 1e-9, 0.2), atol=1e-6)
     assert len(res.points) == len(res.wall_points_xy) * len(z)
-    res2 = build_map(plan, metres_per_pixel=MPP, gap_m=0.2, height_m=3.0, z_gap_m=0.5)
+    res2 = build_map(plan, metres_per_pixel=MPP, gap_m=0.2, height_m=3.0, z_gap_m=0.5, walls="fill")
     np.testing.assert_allclose(np.unique(res2.points[:, 2].round(4)), [0, 0.5, 1, 1.5, 2, 2.5, 3])
 
 
@@ -90,7 +90,8 @@ def test_counts_from_the_geometry(tmp_path: Path) -> None:
     # One straight wall 10 m long and 0.1 m thick, inside one row of 0.2 m cells: 50 cells, 0.2 m apart, need no
     # upsampling; 0 .. 3 m every 0.2 m is 16 levels. So the map has 50 x 16 = 800 points, and says so.
     draw_walls(tmp_path / "wall.png", (1200, 300), [(100, 100, 1100, 110)])
-    res = build_map(tmp_path / "wall.png", tmp_path / "wall.pcd", metres_per_pixel=MPP, gap_m=0.2, height_m=3.0)
+    res = build_map(tmp_path / "wall.png", tmp_path / "wall.pcd", metres_per_pixel=MPP, gap_m=0.2, height_m=3.0,
+                    walls="fill")
     fig = res.report.figures
     assert (fig["cells"], fig["upsampled_points"], fig["z_levels"], fig["points"]) == (50, 0, 16, 800)
     from plan2pcd import inspect_pcd
@@ -166,7 +167,7 @@ def test_floor_covers_the_inside_only(tmp_path: Path) -> None:
         (490, 280, 500, 390),
     ]
     draw_walls(path, (600, 500), room)  # a 4 x 3 m room with a 0.8 m door in its east wall
-    res = build_map(path, metres_per_pixel=MPP, gap_m=0.1, floor=True, floor_close_m=1.0)
+    res = build_map(path, metres_per_pixel=MPP, gap_m=0.1, floor=True, floor_close_m=1.0, walls="fill")
     floor = res.points[len(res.wall_points_xy) * len(np.unique(res.points[:, 2])) :]
     assert len(floor) > 0 and np.all(floor[:, 2] == 0)
     inside = (floor[:, 0] > 1.0) & (floor[:, 0] < 5.0) & (floor[:, 1] > 1.0) & (floor[:, 1] < 4.0)

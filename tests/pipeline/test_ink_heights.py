@@ -98,7 +98,7 @@ def test_furniture_by_shape_is_kept_at_its_height(tmp_path: Path) -> None:
         _paint(img, r, BLACK)
     cv2.rectangle(img, (125, 150), (165, 175), (0, 0, 0), 1)  # a 0.8 x 0.5 m table outline, black like the walls
     cv2.imwrite(str(tmp_path / "plan.png"), img)
-    common: dict[str, Any] = {"metres_per_pixel": MPP, "gap_m": 0.1, "ink": "classify"}
+    common: dict[str, Any] = {"metres_per_pixel": MPP, "gap_m": 0.1, "ink": "classify", "walls": "fill"}
     dropped = build_map(tmp_path / "plan.png", **common)
     assert len(_in(dropped, (127, 152, 163, 173))) == 0
     kept = build_map(tmp_path / "plan.png", **common, keep=["furniture"], furniture_height_m=0.8)

@@ -31,8 +31,8 @@ def scan(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_scanned_sheet_is_reported_and_the_suggestions_straighten_it(
     scan: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    plain = build_map(scan, metres_per_pixel=MPP, gap_m=0.1)
-    res = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, scanned=True)
+    plain = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, walls="fill")
+    res = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, scanned=True, walls="fill")
     # Evened light: the dim right half of the paper is no longer ink.
     assert res.report.figures["wall_points_2d"] < 0.3 * plain.report.figures["wall_points_2d"]
     sheet_fig = res.report.figures["sheet"]
@@ -46,11 +46,13 @@ def test_scanned_sheet_is_reported_and_the_suggestions_straighten_it(
     assert options[0] == f"--rotate {-sheet_fig['skew_deg']:g}" and options[1].startswith("--crop ")
     assert options[2].startswith("--ignore ")
     # Built with the suggested options: the long walls run straight along x, the frame and title block are gone.
-    args = [str(scan), "--metres-per-pixel", str(MPP), "--gap", "0.1", "--scanned", "-o", str(tmp_path / "m.pcd"),
+    args = [str(scan), "--metres-per-pixel", str(MPP), "--gap", "0.1", "--scanned", "--walls", "fill",
+            "-o", str(tmp_path / "m.pcd"),
             "--json", *" ".join(options).split()]  # fmt: skip
     assert main(["build", *args]) == 0
     capsys.readouterr()
-    straight = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, scanned=True, rotate_deg=-sheet_fig["skew_deg"],
+    straight = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, scanned=True, walls="fill",
+                         rotate_deg=-sheet_fig["skew_deg"],
                          crop=tuple(map(int, options[1].split()[1].split(","))),
                          ignore=[tuple(map(int, options[2].split()[1].split(",")))])  # fmt: skip
     xy = straight.wall_points_xy

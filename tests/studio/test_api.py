@@ -190,5 +190,5 @@ def test_a_dxf_with_its_layers(client: TestClient, studio: Studio) -> None:
     assert client.get("/api/drawing.png", headers=H).status_code == 400  # no pixels to click
     job = _built(client, {"gap_m": 0.5})
     assert job["state"] == "error" and "--layer walls=PATTERN" in job["error"]  # layer 0 has no class
-    job = _built(client, {"gap_m": 0.5, "layers": {"walls": ["0"]}})
+    job = _built(client, {"gap_m": 0.5, "layers": {"walls": ["0"]}, "walls": "fill"})
     assert job["state"] == "done" and job["report"]["figures"]["points"] == 72 * 7  # 36 m of wall, every 0.5 m

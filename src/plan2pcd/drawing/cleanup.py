@@ -175,10 +175,11 @@ def outline(mask: Mask) -> Mask:
     Pixels at the edge of the image count as boundary only where free space touches them, so a wall cut by
     the image edge keeps no false face there.
     """
-    padded = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
     kernel = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
-    eroded = cv2.erode(padded, kernel)[1:-1, 1:-1]
-    return np.asarray(mask & (1 - eroded), dtype=np.uint8)
+    eroded = cv2.erode(mask, kernel, borderType=cv2.BORDER_REPLICATE)
+    # the eroded ink lies inside the ink: what the erosion took off is the boundary (OpenCV's arithmetic, one
+    # pass over an A0 sheet's 140 million pixels, where numpy's mask & (1 - eroded) made two temporaries)
+    return np.asarray(cv2.subtract(mask, eroded), dtype=np.uint8)
 
 
 def check_wall_fraction(mask: Mask, max_fraction: float = 0.9) -> int:

@@ -37,13 +37,14 @@ Model = tuple[FloatArray, npt.NDArray[np.int64], FloatArray, float]
 Triangles = tuple[FloatArray, npt.NDArray[np.int64]]  # (n, 3) vertices in map metres, (m, 3) faces
 
 
-def wall_model(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], z0: float, z1: float,
-               ceiling: float | None, parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]] = ()) -> Model:  # fmt: skip
-    """Triangles of the walls (runs of wall cells along rows, extruded from ``z0`` to ``z1``), the floor and
-    the ceiling; also the occupancy grid (cells of ``cell`` pixels) the model was made from. ``parts`` are the
-    ink of other classes (a mask beside ``mask``) with the height ranges each fills: a counter to 0.8 m, a window
-    as wall below its sill and above its head; the occupancy grid holds them too."""
+Layers = list[tuple[npt.NDArray[np.uint8], Spans]]
 
+
+def model_grid(mask: npt.NDArray[np.uint8], to_map: PixelToMap, z0: float, z1: float,
+               parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]] = (),
+               ) -> tuple[Layers, FloatArray, int]:  # fmt: skip
+    """The occupancy grid of :func:`wall_model` (cells of ``cell`` pixels, returned too) and its layers: the
+    walls' cells from ``z0`` to ``z1``, then each part's cells (those not already wall) with its height ranges."""
     mpp = to_map.metres_per_pixel
     cell = max(1, round(MODEL_CELL_M / mpp))
     h, w = mask.shape
@@ -55,15 +56,32 @@ def wall_model(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[in
         return np.asarray(padded.reshape(gh, cell, gw, cell).max(axis=(1, 3)), dtype=np.uint8)
 
     occ = cells(mask)
-    layers: list[tuple[npt.NDArray[np.uint8], Spans]] = [(occ.copy(), [(z0, z1)])]
+    layers: Layers = [(occ.copy(), [(z0, z1)])]
     for part, spans in parts:
         layer = cells(part) & (1 - occ)  # a cell of wall stays wall to the top
-        layers.append((layer, spans))
+        layers.append((layer, list(spans)))
         occ = occ | layer
+    return layers, occ.astype(np.float64), cell
+
+
+def wall_model(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], z0: float, z1: float,
+               ceiling: float | None, parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]] = ()) -> Model:  # fmt: skip
+    """Triangles of the walls (runs of wall cells along rows, extruded from ``z0`` to ``z1``), the floor and
+    the ceiling; also the occupancy grid (cells of ``cell`` pixels) the model was made from. ``parts`` are the
+    ink of other classes (a mask beside ``mask``) with the height ranges each fills: a counter to 0.8 m, a window
+    as wall below its sill and above its head; the occupancy grid holds them too."""
+    layers, occ, cell = model_grid(mask, to_map, z0, z1, parts)
+    v, f = _layer_mesh(layers, cell, to_map, offset, (mask.shape[1], mask.shape[0]), z0, ceiling)
+    return v, f, occ, float(cell)
+
+
+def _layer_mesh(layers: Layers, cell: int, to_map: PixelToMap, offset: tuple[int, int], size: tuple[int, int],
+                z0: float, ceiling: float | None) -> Triangles:  # fmt: skip
+    """The layers' cells as boxes (runs along rows) over their height ranges, with the floor and the ceiling."""
     verts, faces = [], []
     n = 0
     for layer, spans in layers:
-        for r in range(gh):
+        for r in range(layer.shape[0]):
             row = np.concatenate([[0], layer[r], [0]]).astype(np.int8)
             edges = np.flatnonzero(np.diff(row))
             for a, b in zip(edges[::2], edges[1::2], strict=True):
@@ -81,8 +99,7 @@ def wall_model(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[in
     v[:, :2] = to_map.apply(uv)
     f = np.concatenate(faces)
     # The floor and the ceiling: one slab each over the drawing's extent (and a margin).
-    v, f = with_slabs((v, f), to_map, offset, (w, h), z0, ceiling)
-    return v, f, occ.astype(np.float64), float(cell)
+    return with_slabs((v, f), to_map, offset, size, z0, ceiling)
 
 
 def with_slabs(model: Triangles, to_map: PixelToMap, offset: tuple[int, int], size: tuple[int, int], z0: float,
@@ -99,6 +116,10 @@ def with_slabs(model: Triangles, to_map: PixelToMap, offset: tuple[int, int], si
         f = np.concatenate([f, bf + len(v)])
         v = np.concatenate([v, bv])
     return v, f
+
+
+class SurveyNotTried(DrawingError):
+    """A survey left untried: larger than its caller's budget."""
 
 
 @dataclass
@@ -213,16 +234,17 @@ class SurveyResult:
 def survey_points(
     mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe,
     parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]] = (), triangles: Triangles | None = None,
+    max_poses: int | None = None,
 ) -> SurveyResult:
     """The survey map's points and what was measured making them (``parts``: ink of other classes and their
     height ranges, as :func:`wall_model` takes them; ``triangles``: the walls' exact faces in map metres, cast
     against instead of the ink's extruded cells, as a drawing of geometry has them). A survey that saw less than
     the recipe's ``survey_min_coverage`` of the walls stops with a :class:`DrawingError` unless
-    ``survey_accept_partial``."""
+    ``survey_accept_partial``; one that would cast from more than ``max_poses`` poses, with
+    :class:`SurveyNotTried` before any ray."""
     s, e = recipe.sampling, recipe.extrusion
-    v, f, occ, cell = wall_model(mask, to_map, offset, e.z_min_m, e.height_m, e.ceiling_m, parts)
-    if triangles is not None:
-        v, f = with_slabs(triangles, to_map, offset, (mask.shape[1], mask.shape[0]), e.z_min_m, e.ceiling_m)
+    layers, occ, cell_px = model_grid(mask, to_map, e.z_min_m, e.height_m, parts)
+    cell = float(cell_px)
     plan = survey_plan(occ, cell, to_map, offset, s.survey_spacing_m, s.survey_clearance_m, s.survey_close_m,
                        s.survey_seeds_m)  # fmt: skip
     xy = plan.poses_xy
@@ -231,6 +253,14 @@ def survey_points(
             f"no free space {s.survey_clearance_m:g} m from the walls inside the building to survey from "
             "(an open plan? give a point of it with --survey-seed X,Y; or lower the clearance or the spacing)"
         )
+    if max_poses is not None and len(xy) > max_poses:
+        raise SurveyNotTried(f"it would cast from {len(xy):,} poses, more than the {max_poses:,} that keep a build in "
+                             "seconds")  # fmt: skip
+    size = (mask.shape[1], mask.shape[0])
+    if triangles is not None:
+        v, f = with_slabs(triangles, to_map, offset, size, e.z_min_m, e.ceiling_m)
+    else:
+        v, f = _layer_mesh(layers, cell_px, to_map, offset, size, e.z_min_m, e.ceiling_m)
     lidar = revised(load_lidar(s.survey_lidar), range_noise_m=0.0)
     rc = Raycaster((v, f), lidar)
     z = e.z_min_m + s.survey_height_m

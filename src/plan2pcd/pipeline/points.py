@@ -21,7 +21,7 @@ from plan2pcd.drawing.colours import all_ink_classes, colour_labels, with_colour
 from plan2pcd.drawing.extrude import building_inside, extrude, facing_inside, interior_cells, levels_in, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
 from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
-from plan2pcd.drawing.survey import SurveyResult, Triangles, survey_points, wall_model
+from plan2pcd.drawing.survey import SurveyNotTried, SurveyResult, Triangles, survey_points, wall_model
 from plan2pcd.drawing.vectors import sample_strokes, stroke_triangles
 from plan2pcd.errors import DrawingError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
@@ -44,6 +44,9 @@ from plan2pcd.validation import revised
 FloatArray = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.uint8]
 Spans = list[tuple[float, float]]
+# --walls auto surveys a building of at most this many poses (at the default 2 m spacing, about 1,200 m2 of
+# floor; a few seconds of rays); a larger one gets the faces map: the A0 sheet's survey took 10 s only to be refused.
+AUTO_MAX_POSES = 300
 OWN_HEIGHT = (InkClass.WINDOW, InkClass.FURNITURE, InkClass.MACHINE)  # classes with heights of their own
 
 
@@ -103,11 +106,14 @@ def sheet_figures(mask: npt.NDArray[np.uint8], offset: tuple[int, int]) -> dict[
 def _try_survey(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe,
                 parts: list[tuple[Mask, Spans]],
                 model: Triangles | None = None) -> tuple[SurveyResult | None, str]:  # fmt: skip
-    """``--walls auto``: the survey if the drawing has free space to survey and the survey sees at least
-    ``survey_min_coverage`` of its walls (never a partial survey), else None; and why, in words."""
+    """``--walls auto``: the survey if the drawing has free space to survey from at most ``AUTO_MAX_POSES`` poses
+    and the survey sees at least ``survey_min_coverage`` of its walls (never a partial survey), else None; and
+    why, in words."""
     strict = revised(recipe, sampling={"survey_accept_partial": False})
     try:
-        survey = survey_points(mask, to_map, offset, strict, parts, model)
+        survey = survey_points(mask, to_map, offset, strict, parts, model, max_poses=AUTO_MAX_POSES)
+    except SurveyNotTried as exc:
+        return None, f"the survey was not tried: {exc} (--walls survey builds it)"
     except DrawingError as exc:
         return None, f"the survey could not be used: {exc}"
     except ImportError:  # the survey casts rays with Open3D, an optional dependency
@@ -229,11 +235,22 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     gap = recipe.sampling.gap_m
     survey_poses_xy = np.empty((0, 2))
     mode, survey, reason = recipe.sampling.walls, None, ""
+    inside: npt.NDArray[np.bool_] | None = None  # the building's inside, for faces (auto finds it first)
     if mode is WallMode.AUTO:
         with step("sample"):
-            survey, reason = _try_survey(_survey_mask(walls, recipe), to_map, (x0, y0), recipe,
-                                         _survey_parts(walls, recipe.extrusion),
-                                         _exact_model(walls, recipe))  # fmt: skip
+            # how many poses the survey would take, from the floor faces would have: no more than a glance
+            cell_px = max(gap / scale.metres_per_pixel, 1.0)
+            inside = _building_inside(walls, recipe, cell_px)
+            area = float(inside.sum()) * (cell_px * scale.metres_per_pixel) ** 2
+            poses = area / recipe.sampling.survey_spacing_m**2
+            if poses > AUTO_MAX_POSES:
+                survey, reason = None, (f"the survey was not tried: its {area:,.0f} m2 of free space would take "
+                                        f"about {poses:,.0f} poses, more than the {AUTO_MAX_POSES:,} that keep a "
+                                        "build in seconds (--walls survey builds it)")  # fmt: skip
+            else:
+                survey, reason = _try_survey(_survey_mask(walls, recipe), to_map, (x0, y0), recipe,
+                                             _survey_parts(walls, recipe.extrusion),
+                                             _exact_model(walls, recipe))  # fmt: skip
         mode = WallMode.SURVEY if survey is not None else WallMode.FACES
     surface = outline(mask) if mode in (WallMode.OUTLINE, WallMode.FACES) else mask
     ext = recipe.extrusion
@@ -281,7 +298,7 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             faces: dict[str, Any] = {}
             if mode is WallMode.FACES:
                 xy_parts, sections, floor_xy, faces = _facing_inside(walls, recipe, xy_parts, sections, cell_px,
-                                                                     offset)  # fmt: skip
+                                                                     offset, inside)  # fmt: skip
             wall_xy = np.concatenate([xy[:, :2] for _, xy in xy_parts + sections] or [np.empty((0, 2))])
             if ext.floor and mode is not WallMode.FACES:
                 if walls.free_mask is not None:
@@ -497,7 +514,7 @@ def _classes_of_points(xy: FloatArray, walls: DrawingWalls, to_map: PixelToMap) 
 
 
 def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoints, sections: ClassPoints,
-                   cell_px: float, offset: FloatArray,
+                   cell_px: float, offset: FloatArray, inside: npt.NDArray[np.bool_] | None = None,
                    ) -> tuple[ClassPoints, ClassPoints, FloatArray, dict[str, Any]]:  # fmt: skip
     """``--walls faces``: the wall points a robot inside the building sees, and the floor it stands on.
 
@@ -509,17 +526,7 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
     lies inside the wall, off the face the scan sees."""
     to_map = walls.pixel_to_map
     cell_m = cell_px * to_map.metres_per_pixel
-    if walls.free_mask is not None:
-        samples = voxel_grid_2d(walls.free_mask, cell_px)
-        share = np.zeros(samples.grid_shape, dtype=np.float64)
-        share[samples.cells[:, 1], samples.cells[:, 0]] = samples.counts / cell_px**2
-        inside = share >= 0.5  # cells mostly known free, as the floor of an occupancy map
-    else:
-        samples = voxel_grid_2d(walls.wall_mask if walls.vector is None else _closed(walls, recipe), cell_px)
-        occupied = np.zeros(samples.grid_shape, dtype=np.uint8)
-        occupied[samples.cells[:, 1], samples.cells[:, 0]] = 1
-        inside = building_inside(occupied, math.ceil(recipe.extrusion.floor_close_m / cell_m), 1.0 / cell_m**2,
-                                 recipe.preprocess.max_wall_thickness_m / cell_m)  # fmt: skip
+    inside = _building_inside(walls, recipe, cell_px) if inside is None else inside
     back = recipe.preprocess.max_wall_thickness_m / cell_m + 1.0
     hidden = 0
 
@@ -536,6 +543,22 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
     floor_xy = to_map.apply((np.stack([cx, cy], axis=1) + 0.5) * cell_px + offset)
     figures = {"inside_m2": round(float(inside.sum()) * cell_m**2, 2), "hidden_face_points": hidden}
     return xy_parts, sections, floor_xy, figures
+
+
+def _building_inside(walls: DrawingWalls, recipe: BuildRecipe, cell_px: float) -> npt.NDArray[np.bool_]:
+    """The building's inside on the grid of the 2D voxel filter (cells of ``cell_px``), as ``--walls faces``
+    finds it: an occupancy map's known free space, or the free space the walls enclose."""
+    cell_m = cell_px * walls.pixel_to_map.metres_per_pixel
+    if walls.free_mask is not None:
+        samples = voxel_grid_2d(walls.free_mask, cell_px)
+        share = np.zeros(samples.grid_shape, dtype=np.float64)
+        share[samples.cells[:, 1], samples.cells[:, 0]] = samples.counts / cell_px**2
+        return np.asarray(share >= 0.5, dtype=np.bool_)  # cells mostly known free, as an occupancy map's floor
+    samples = voxel_grid_2d(walls.wall_mask if walls.vector is None else _closed(walls, recipe), cell_px)
+    occupied = np.zeros(samples.grid_shape, dtype=np.uint8)
+    occupied[samples.cells[:, 1], samples.cells[:, 0]] = 1
+    return building_inside(occupied, math.ceil(recipe.extrusion.floor_close_m / cell_m), 1.0 / cell_m**2,
+                           recipe.preprocess.max_wall_thickness_m / cell_m)  # fmt: skip
 
 
 def _floor_points(samples: CellSamples, recipe: BuildRecipe, offset: FloatArray, to_map: PixelToMap) -> FloatArray:

@@ -207,7 +207,7 @@ class Source(_Section):
 class Sampling(_Section):
     """How wall pixels become evenly spaced points."""
 
-    walls: WallMode = WallMode.FILL
+    walls: WallMode = WallMode.AUTO  # chosen by the localization figures of docs/drawings.md
     gap_m: Annotated[float, Field(ge=0.001, le=100.0)] = 0.2  # a millimetre to 100 m
     spacing_tolerance: Annotated[float, Field(ge=0, le=0.5)] = 0.05
     jitter_m: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0

@@ -1,0 +1,166 @@
+"""Benchmark: how well maps built from real drawings localize a LiDAR in the building people traced on them.
+
+The real drawings of ``../shared/data`` (``floorplans_rmf``, ``floorplans_mlstruct``) come without their buildings
+in 3D, but with the walls people traced on them. Those tracings are the true building here: every traced wall
+is a box along its centre line, as thick as the drawing's ink across it (the median over the wall of twice the
+distance from the centre line to the ink's edge: to the paper around a filled wall, to the ink around a wall
+drawn as two lines; 0.1 to 0.8 m), from the floor to 3 m, over a floor (``plan2pcd.simulation.scene.Scene``
+with triangles). What the drawing shows besides the traced walls (furniture, text, untraced walls) is not in
+that building, so every map is judged against walls alone.
+
+Each drawing is built as a new user would (``build_map(drawing, metres_per_pixel=S, gap_m=0.2)``, the scale
+from the data set) in each wall mode, and judged by ``plan2pcd.evaluation.assess.assess_map``: places over the
+drawing's free space every ``--spacing`` m, a VLP-16 scan simulated in the traced building at each, NDT
+started 0.3 m and 3 degrees off in ``--headings`` directions; a start passes within 10 cm and 1 degree. Printed
+per drawing and mode: the share of starts that pass and the median error.
+
+Run: ``.venv/bin/python benchmarks/bench_real_localization.py [--only NAME] [--walls fill,outline+floor,...]
+[--spacing 4]`` (needs Open3D; ``MODE+floor`` builds with ``--floor``). Progress goes to stderr; the table to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+import plan2pcd
+from plan2pcd.errors import Plan2PcdError
+from plan2pcd.evaluation.assess import AssessConfig, assess_map
+from plan2pcd.evaluation.traced import TracedWalls, mlstruct_floors, read_mlstruct_floor, read_rmf_level, rmf_levels
+from plan2pcd.simulation.scene import Scene, SceneTriangles
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+GAP_M = 0.2
+HEIGHT_M = 3.0
+RMF_BUILDINGS = ("clinic", "airport_terminal", "hotel")
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def drawings(data: Path) -> list[tuple[str, TracedWalls]]:
+    out: list[tuple[str, TracedWalls]] = []
+    for b in RMF_BUILDINGS:
+        path = data / "floorplans_rmf" / f"{b}.building.yaml"
+        if path.is_file():
+            out += [(f"rmf {b} {lv}", read_rmf_level(path, lv)) for lv in rmf_levels(path)]
+    fp = data / "floorplans_mlstruct" / "fp.json"
+    if fp.is_file():
+        out += [(f"mlstruct {fid}", read_mlstruct_floor(fp, fid)) for fid in mlstruct_floors(fp)]
+    return out
+
+
+def wall_thicknesses(tw: TracedWalls) -> np.ndarray:
+    """Each traced wall's thickness in metres, from the drawing's ink across its centre line."""
+    grey = cv2.imread(str(tw.drawing), cv2.IMREAD_GRAYSCALE)
+    if grey is None:
+        raise SystemExit(f"cannot read {tw.drawing}")
+    _, ink = cv2.threshold(grey, 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
+    to_paper = cv2.distanceTransform(ink, cv2.DIST_L2, 5)  # on ink: distance to the paper
+    to_ink = cv2.distanceTransform(255 - ink, cv2.DIST_L2, 5)  # on paper: distance to the ink
+    h, w = ink.shape
+    out = []
+    for (u0, v0), (u1, v1) in tw.segments_px:
+        n = max(2, int(math.hypot(u1 - u0, v1 - v0)))
+        t = np.linspace(0.1, 0.9, n)
+        u = np.clip(np.round(u0 + (u1 - u0) * t).astype(int), 0, w - 1)
+        v = np.clip(np.round(v0 + (v1 - v0) * t).astype(int), 0, h - 1)
+        half = np.where(ink[v, u] > 0, to_paper[v, u], to_ink[v, u])
+        out.append(float(np.clip(2 * np.median(half) * tw.metres_per_pixel, 0.1, 0.8)))
+    return np.array(out)
+
+
+def traced_building(tw: TracedWalls) -> Scene:
+    """The traced walls as boxes of their thickness, 0 to 3 m, over a floor."""
+    verts, faces = [], []
+    quad = np.array([[0, 1, 2], [0, 2, 3]])
+    for (a, b), t in zip(tw.segments, wall_thicknesses(tw), strict=True):
+        d = b - a
+        length = float(np.hypot(*d))
+        if length < 1e-6:
+            continue
+        n = np.array([-d[1], d[0]]) / length * t / 2
+        ring = [a - n, b - n, b + n, a + n]
+        v = np.array([[x, y, z] for z in (0.0, HEIGHT_M) for x, y in ring])  # 0-3 bottom, 4-7 top
+        sides = [(0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7), (0, 3, 2, 1), (4, 5, 6, 7)]
+        f = np.concatenate([np.array(s)[quad] for s in sides]) + 8 * len(verts)
+        verts.append(v)
+        faces.append(f)
+    return Scene(triangles=[SceneTriangles(vertices_m=np.concatenate(verts), faces=np.concatenate(faces),
+                                           name="traced walls")])  # fmt: skip
+
+
+def run_one(name: str, tw: TracedWalls, modes: list[str], cfg: AssessConfig) -> list[dict[str, Any]]:
+    scene = traced_building(tw)
+    rows = []
+    for mode in modes:
+        row: dict[str, Any] = {"drawing": name, "walls": mode}
+        walls, _, floor = mode.partition("+")
+        t = time.perf_counter()
+        try:
+            res = plan2pcd.build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=GAP_M, walls=walls,
+                                     height_m=HEIGHT_M, floor=floor == "floor")  # fmt: skip
+            row["build_s"] = time.perf_counter() - t
+            row["chosen"] = res.report.figures.get("walls_chosen", walls)
+            a = assess_map(res.points, res.recipe, scene, cfg)
+        except Plan2PcdError as exc:
+            row["error"] = str(exc).split(":")[0][:60]
+            rows.append(row)
+            log(f"  {name} {mode}: {row['error']}")
+            continue
+        errors = [c.error_m_median for c in a.cells if math.isfinite(c.error_m_median)]
+        s = a.summary()
+        row.update(places=s["cells"], starts=s["starts"], passed=s["passes"] / max(1, s["starts"]),
+                   error_median_m=float(np.median(errors)) if errors else math.nan)  # fmt: skip
+        log(f"  {name} {mode}: {row['passed']:.0%} of {row['starts']} starts, median {row['error_median_m']:.3f} m")
+        rows.append(row)
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DATA)
+    ap.add_argument("--only", default="", help="only drawings whose name contains this")
+    ap.add_argument("--walls", default="fill,fill+floor,outline+floor,faces,survey,auto",
+                    help="wall modes, comma-separated; MODE+floor adds --floor")
+    ap.add_argument("--spacing", type=float, default=4.0, help="places every this many metres")
+    ap.add_argument("--headings", type=int, default=2)
+    args = ap.parse_args()
+    found = [(n, tw) for n, tw in drawings(args.data) if args.only in n]
+    if not found:
+        sys.exit(f"bench_real_localization: no drawings with traced walls under {args.data}")
+    modes = args.walls.split(",")
+    cfg = AssessConfig(spacing_m=args.spacing, headings=args.headings, trials=1)
+    t0 = time.perf_counter()
+    rows = []
+    for name, tw in found:
+        rows += run_one(name, tw, modes, cfg)
+    print(f"gap {GAP_M} m, walls 0 to {HEIGHT_M:g} m, places every {args.spacing:g} m, {args.headings} headings, "
+          f"starts {cfg.drift_m} m / {cfg.drift_deg:g} deg off, pass within {cfg.max_error_m} m / "
+          f"{cfg.max_error_deg:g} deg; judge {cfg.judge} (resolution {cfg.resolution_m} m, leaf {cfg.leaf_m} m)\n")
+    print("| drawing | " + " | ".join(modes) + " |")
+    print("|---|" + "---|" * len(modes))
+    by = {(r["drawing"], r["walls"]): r for r in rows}
+    for name, _ in found:
+        cells = []
+        for m in modes:
+            r = by[(name, m)]
+            if "error" in r:
+                cells.append("refused")
+                continue
+            chosen = f" ({r['chosen']})" if m == "auto" else ""
+            cells.append(f"{r['passed']:.0%}, {100 * r['error_median_m']:.1f} cm{chosen}")
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    print(f"\npass share of the starts, median error of the places' medians; {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
