@@ -96,7 +96,7 @@ if what == "build":
     import plan2pcd.io.dxf  # the DXF reader and ezdxf, which a build imports when it meets a DXF file
     from plan2pcd.pipeline.build import build_map
     t1 = time.perf_counter()
-    r = build_map(dxf, out, gap_m=0.2, force=True)
+    r = build_map(dxf, out, gap_m=0.2, force=True, walls="fill")
     extra = {"points": len(r.points), "timings_s": r.report.timings_s}
 elif what == "read_dxf":
     from plan2pcd.io.dxf import read_dxf

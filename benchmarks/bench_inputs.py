@@ -128,7 +128,8 @@ def main() -> None:
             cases.append(("map.yaml willow-full-0.05.pgm, fill", yaml, {}))
         results: dict[str, BuildResult] = {}
         for name, path, opts in cases:
-            res, s = timed(lambda p=path, o=opts: build_map(p, gap_m=GAP, **o), args.repeats)  # type: ignore[misc]
+            res, s = timed(lambda p=path, o=opts: build_map(p, gap_m=GAP, **{"walls": "fill", **o}),  # type: ignore[misc]
+                           args.repeats)
             results[name] = res
             rows.append({"case": name, "s": s, "vs_reference": s / ref_s, **summary(res)})
         dxf_name = "DXF sand_cleanedup.dxf, outline"

@@ -329,7 +329,8 @@ def main() -> None:
         # Real time: a 100 x 60 m factory built at 0.2 m gap, VLP-16 scans with Autoware's 2.0 m leaf.
         rects = factory_rects()
         draw(rects, (100.0, 60.0), tmp / "factory100.png")
-        build_map(tmp / "factory100.png", tmp / "factory100.pcd", metres_per_pixel=0.02, gap_m=0.2, floor=True)
+        build_map(tmp / "factory100.png", tmp / "factory100.pcd", metres_per_pixel=0.02, gap_m=0.2, floor=True,
+                  walls="fill")
         boxes = wall_boxes(rects, 4.0, (100.0, 60.0))
         map_pts = read_pcd(tmp / "factory100.pcd").points
         matcher = NdtMatcher(map_pts, NdtConfig())

@@ -20,7 +20,7 @@ class WallMode(str, Enum):
     OUTLINE = "outline"  # only the ink pixels that touch free space: the surfaces a LiDAR sees
     FACES = "faces"  # the outline's faces toward the building's inside, over its floor: what a robot there sees
     SURVEY = "survey"  # what a LiDAR sees: scans cast from a grid of poses in the drawing's extruded model
-    AUTO = "auto"  # survey where it covers the walls, else faces (or outline: nothing enclosed); the report says why
+    AUTO = "auto"  # the survey of a building of at most 300 poses that it covers, else faces; the report says why
 
 
 class PcdEncoding(str, Enum):

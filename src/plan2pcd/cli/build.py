@@ -220,8 +220,8 @@ def build(
                 Sampling,
                 "walls",
                 "fill: every wall pixel (the paper's); outline: wall faces only; faces: the faces toward the "
-                "building's inside, over its floor; survey: what a virtual LiDAR sees; auto: survey where it sees the "
-                "walls, else faces.",
+                "building's inside, over its floor; survey: what a virtual LiDAR sees; auto: the survey of a building "
+                "of at most 300 poses that it covers, else faces.",
             ),
             rich_help_panel=SAMPLING,
         ),
