@@ -31,31 +31,19 @@ import cv2
 import numpy as np
 
 import plan2pcd
+from bench_real_drawings import drawings  # the same drawings, found the same way (this script's folder)
 from plan2pcd.errors import Plan2PcdError
 from plan2pcd.evaluation.assess import AssessConfig, assess_map
-from plan2pcd.evaluation.traced import TracedWalls, mlstruct_floors, read_mlstruct_floor, read_rmf_level, rmf_levels
+from plan2pcd.evaluation.traced import TracedWalls
 from plan2pcd.simulation.scene import Scene, SceneTriangles
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAP_M = 0.2
 HEIGHT_M = 3.0
-RMF_BUILDINGS = ("clinic", "airport_terminal", "hotel")
 
 
 def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
-
-
-def drawings(data: Path) -> list[tuple[str, TracedWalls]]:
-    out: list[tuple[str, TracedWalls]] = []
-    for b in RMF_BUILDINGS:
-        path = data / "floorplans_rmf" / f"{b}.building.yaml"
-        if path.is_file():
-            out += [(f"rmf {b} {lv}", read_rmf_level(path, lv)) for lv in rmf_levels(path)]
-    fp = data / "floorplans_mlstruct" / "fp.json"
-    if fp.is_file():
-        out += [(f"mlstruct {fid}", read_mlstruct_floor(fp, fid)) for fid in mlstruct_floors(fp)]
-    return out
 
 
 def wall_thicknesses(tw: TracedWalls) -> np.ndarray:
