@@ -1,12 +1,11 @@
 """Benchmark: how well maps built from real drawings localize a LiDAR in the building people traced on them.
 
 The real drawings of ``../shared/data`` (``floorplans_rmf``, ``floorplans_mlstruct``) come without their buildings
-in 3D, but with the walls people traced on them. Those tracings are the true building here: every traced wall
-is a box along its centre line, as thick as the drawing's ink across it (the median over the wall of twice the
-distance from the centre line to the ink's edge: to the paper around a filled wall, to the ink around a wall
-drawn as two lines; 0.1 to 0.8 m), from the floor to 3 m, over a floor (``plan2pcd.simulation.scene.Scene``
-with triangles). What the drawing shows besides the traced walls (furniture, text, untraced walls) is not in
-that building, so every map is judged against walls alone.
+in 3D, but with the walls people traced on them. Those tracings are the true building here
+(``plan2pcd.evaluation.traced.traced_scene``): every traced wall a box along its centre line, as thick as the
+drawing's ink across it (0.1 to 0.8 m), from the floor to 3 m, over a floor. What the drawing shows besides the
+traced walls (furniture, text, untraced walls) is not in that building, so every map is judged against walls
+alone.
 
 Each drawing is built as a new user would (``build_map(drawing, metres_per_pixel=S, gap_m=0.2)``, the scale
 from the data set) in each wall mode, and judged by ``plan2pcd.evaluation.assess.assess_map``: places over the
@@ -27,15 +26,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 import plan2pcd
 from bench_real_drawings import drawings  # the same drawings, found the same way (this script's folder)
 from plan2pcd.errors import Plan2PcdError
 from plan2pcd.evaluation.assess import AssessConfig, assess_map
-from plan2pcd.evaluation.traced import TracedWalls
-from plan2pcd.simulation.scene import Scene, SceneTriangles
+from plan2pcd.evaluation.traced import TracedWalls, traced_scene
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAP_M = 0.2
@@ -46,48 +43,8 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def wall_thicknesses(tw: TracedWalls) -> np.ndarray:
-    """Each traced wall's thickness in metres, from the drawing's ink across its centre line."""
-    grey = cv2.imread(str(tw.drawing), cv2.IMREAD_GRAYSCALE)
-    if grey is None:
-        raise SystemExit(f"cannot read {tw.drawing}")
-    _, ink = cv2.threshold(grey, 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
-    to_paper = cv2.distanceTransform(ink, cv2.DIST_L2, 5)  # on ink: distance to the paper
-    to_ink = cv2.distanceTransform(255 - ink, cv2.DIST_L2, 5)  # on paper: distance to the ink
-    h, w = ink.shape
-    out = []
-    for (u0, v0), (u1, v1) in tw.segments_px:
-        n = max(2, int(math.hypot(u1 - u0, v1 - v0)))
-        t = np.linspace(0.1, 0.9, n)
-        u = np.clip(np.round(u0 + (u1 - u0) * t).astype(int), 0, w - 1)
-        v = np.clip(np.round(v0 + (v1 - v0) * t).astype(int), 0, h - 1)
-        half = np.where(ink[v, u] > 0, to_paper[v, u], to_ink[v, u])
-        out.append(float(np.clip(2 * np.median(half) * tw.metres_per_pixel, 0.1, 0.8)))
-    return np.array(out)
-
-
-def traced_building(tw: TracedWalls) -> Scene:
-    """The traced walls as boxes of their thickness, 0 to 3 m, over a floor."""
-    verts, faces = [], []
-    quad = np.array([[0, 1, 2], [0, 2, 3]])
-    for (a, b), t in zip(tw.segments, wall_thicknesses(tw), strict=True):
-        d = b - a
-        length = float(np.hypot(*d))
-        if length < 1e-6:
-            continue
-        n = np.array([-d[1], d[0]]) / length * t / 2
-        ring = [a - n, b - n, b + n, a + n]
-        v = np.array([[x, y, z] for z in (0.0, HEIGHT_M) for x, y in ring])  # 0-3 bottom, 4-7 top
-        sides = [(0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7), (0, 3, 2, 1), (4, 5, 6, 7)]
-        f = np.concatenate([np.array(s)[quad] for s in sides]) + 8 * len(verts)
-        verts.append(v)
-        faces.append(f)
-    return Scene(triangles=[SceneTriangles(vertices_m=np.concatenate(verts), faces=np.concatenate(faces),
-                                           name="traced walls")])  # fmt: skip
-
-
 def run_one(name: str, tw: TracedWalls, modes: list[str], cfg: AssessConfig) -> list[dict[str, Any]]:
-    scene = traced_building(tw)
+    scene = traced_scene(tw, HEIGHT_M)
     rows = []
     for mode in modes:
         row: dict[str, Any] = {"drawing": name, "walls": mode}

@@ -15,13 +15,16 @@ import yaml
 from plan2pcd import build_map
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.evaluation.traced import (
+    TracedWalls,
     clip_segments,
     mlstruct_floors,
     point_segment_distances,
     read_mlstruct_floor,
     read_rmf_level,
     rmf_levels,
+    traced_scene,
     wall_scores,
+    wall_thicknesses,
 )
 
 SQUARE = np.array([[[0, 0], [10, 0]], [[10, 0], [10, 10]], [[10, 10], [0, 10]], [[0, 10], [0, 0]]], dtype=float)
@@ -367,3 +370,55 @@ def test_ink_classification_on_real_drawings_keeps_its_figures(shared_data: Path
         tw.segments,
     )
     assert s.precision > everything.precision  # classification must pay for itself
+
+
+# ------------------------------------------------------------------------------------------- the traced building
+
+AUTO_848_PASSES = 0.91  # what benchmarks/bench_real_localization.py printed for floor 848 with walls=auto
+
+
+def _walls_drawing(tmp: Path) -> TracedWalls:
+    """A 0.05 m/px drawing: a filled wall 6 px (0.3 m) thick along v = 40, and a wall of two 1 px lines 8 px
+    (0.4 m) apart around v = 120; each traced along its centre line."""
+    img = np.full((200, 300), 255, np.uint8)
+    img[37:43, 20:280] = 0
+    img[116, 20:280] = 0
+    img[124, 20:280] = 0
+    cv2.imwrite(str(tmp / "walls.png"), img)
+    seg_px = np.array([[[20.0, 40.0], [280.0, 40.0]], [[20.0, 120.5], [280.0, 120.5]]])
+    seg_m = np.stack([seg_px[..., 0] * 0.05, (200 - seg_px[..., 1]) * 0.05], axis=-1)
+    return TracedWalls("walls.png", tmp / "walls.png", 300, 200, 0.05, seg_m, seg_px, (0.0, 200.0))
+
+
+def test_traced_walls_take_the_thickness_of_their_ink(tmp_path: Path) -> None:
+    tw = _walls_drawing(tmp_path)
+    np.testing.assert_allclose(wall_thicknesses(tw), [0.3, 0.4], atol=0.05)
+    scene = traced_scene(tw, height_m=2.5)
+    v = scene.triangles[0].vertices_m
+    assert len(scene.triangles[0].faces) == 2 * 12 and scene.floor
+    first, second = v[:8], v[8:]
+    np.testing.assert_allclose(sorted({round(float(y), 3) for y in first[:, 1]}), [8.0 - 0.15, 8.0 + 0.15],
+                               atol=0.025)  # fmt: skip
+    np.testing.assert_allclose(sorted({round(float(y), 3) for y in second[:, 1]}), [3.975 - 0.2, 3.975 + 0.2],
+                               atol=0.025)  # fmt: skip
+    assert set(np.round(v[:, 2], 6)) == {0.0, 2.5} and v[:, 0].min() == 1.0 and v[:, 0].max() == 14.0
+
+
+def test_a_map_localizes_in_the_building_traced_on_its_drawing(shared_data: Path) -> None:
+    """MLSTRUCT floor 848 in the building its tracing describes (benchmarks/bench_real_localization.py, see
+    docs/drawings.md): the default map passes most starts, the paper's fill map none."""
+    pytest.importorskip("open3d")
+    from plan2pcd.evaluation.assess import AssessConfig, assess_map
+
+    path = shared_data / "floorplans_mlstruct" / "fp.json"
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    tw = read_mlstruct_floor(path, "848")
+    scene = traced_scene(tw)
+    cfg = AssessConfig(spacing_m=4.0, headings=2, trials=1)
+    shares = {}
+    for walls in ("auto", "fill"):
+        res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.2, walls=walls)
+        s = assess_map(res.points, res.recipe, scene, cfg).summary()
+        shares[walls] = s["passes"] / s["starts"]
+    assert shares["auto"] >= AUTO_848_PASSES - 0.05 and shares["fill"] <= 0.05

@@ -36,7 +36,7 @@ import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -46,6 +46,9 @@ from scipy.spatial import cKDTree
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.geometry.calibration import PairMeasurement, PixelToMap, scale_from_pairs
 from plan2pcd.io.images import probe
+
+if TYPE_CHECKING:
+    from plan2pcd.simulation.scene import Scene
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -398,3 +401,50 @@ def read_mlstruct_floor(fp_json: str | Path, floor_id: int | str, *, clip: bool 
     seg_m = np.array(lines, dtype=np.float64)
     seg_px = np.stack([seg_m[..., 0] * scale, -seg_m[..., 1] * scale], axis=-1)
     return _traced(src, image, seg_px, 1.0 / float(scale), (), clip)
+
+
+def wall_thicknesses(tw: TracedWalls, min_m: float = 0.1, max_m: float = 0.8) -> FloatArray:
+    """Each traced wall's thickness (metres), read from the drawing's ink across its centre line: the median
+    over the wall of twice the distance from the centre line to the ink's edge (to the paper around a filled wall,
+    to the ink around a wall drawn as two lines), clipped to ``min_m`` .. ``max_m``."""
+    import cv2
+
+    from plan2pcd.io.images import read_drawing
+
+    grey = read_drawing(tw.drawing)
+    _, ink = cv2.threshold(grey, 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
+    to_paper = cv2.distanceTransform(ink, cv2.DIST_L2, 5)  # on ink: the distance to the paper
+    to_ink = cv2.distanceTransform(255 - ink, cv2.DIST_L2, 5)  # on paper: the distance to the ink
+    h, w = ink.shape
+    out = np.empty(len(tw.segments_px), dtype=np.float64)
+    for k, ((u0, v0), (u1, v1)) in enumerate(tw.segments_px):
+        t = np.linspace(0.1, 0.9, max(2, int(math.hypot(u1 - u0, v1 - v0))))  # the wall's middle, not its ends
+        u = np.clip(np.round(u0 + (u1 - u0) * t).astype(np.int64), 0, w - 1)
+        v = np.clip(np.round(v0 + (v1 - v0) * t).astype(np.int64), 0, h - 1)
+        half = np.where(ink[v, u] > 0, to_paper[v, u], to_ink[v, u])
+        out[k] = np.clip(2.0 * float(np.median(half)) * tw.metres_per_pixel, min_m, max_m)
+    return out
+
+
+def traced_scene(tw: TracedWalls, height_m: float = 3.0) -> Scene:
+    """The building the tracing describes, as a simulation scene: every traced wall a box along its centre line,
+    as thick as :func:`wall_thicknesses` reads it, from 0 to ``height_m``, over a floor (a
+    :class:`plan2pcd.simulation.scene.Scene` of triangles, in the map frame of the tracing)."""
+    from plan2pcd.simulation.scene import Scene, SceneTriangles
+
+    verts, faces = [], []
+    quad = np.array([[0, 1, 2], [0, 2, 3]])
+    sides = np.array([(0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7), (0, 3, 2, 1), (4, 5, 6, 7)])
+    box = np.concatenate([s[quad] for s in sides])  # 12 triangles over corners 0-3 (bottom) and 4-7 (top)
+    for (a, b), t in zip(tw.segments, wall_thicknesses(tw), strict=True):
+        length = float(np.hypot(*(b - a)))
+        if length < 1e-6:
+            continue
+        n = np.array([a[1] - b[1], b[0] - a[0]]) / length * t / 2
+        ring = np.array([a - n, b - n, b + n, a + n])
+        verts.append(np.concatenate([np.column_stack([ring, np.full(4, z)]) for z in (0.0, height_m)]))
+        faces.append(box + 8 * (len(verts) - 1))
+    if not verts:
+        raise InputError(f"{tw.source}: no traced wall to build a scene of")
+    return Scene(triangles=[SceneTriangles(vertices_m=np.concatenate(verts), faces=np.concatenate(faces),
+                                           name="traced walls")])  # fmt: skip
