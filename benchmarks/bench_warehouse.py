@@ -9,7 +9,7 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
    meshes at 0.3 to 1.5 m; the offset (and rotation) that best fits them is measured and printed.
 3. Maps are built from the 2D map with ``plan2pcd.build_map`` (``metres_per_pixel`` the yaml's resolution, the
    origin pixel placed so that the map frame is the world frame, the yaml's threshold), for ``--walls fill``,
-   ``outline --floor`` and ``survey`` (and ``auto`` when the build has it), every other option at its default.
+   ``outline --floor``, ``faces``, ``survey`` and ``auto``, every other option at its default.
    With ``--aligned`` the same maps are built again with the measured offset taken out of the origin (and the
    rotation into ``rotate_deg``), to tell the map's placement from the map's content.
 4. VLP-16 scans are simulated along a drive through the aisles (two loops, 0.6 m/s, rounded corners),

@@ -233,13 +233,13 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     walls = drawing_walls(recipe, step)
     mask, to_map, scale, (x0, y0, _, _) = walls.wall_mask, walls.pixel_to_map, walls.scale, walls.crop_px
     gap = recipe.sampling.gap_m
+    cell_px = max(gap / scale.metres_per_pixel, 1.0)  # the 2D voxel filter's cell, in pixels
     survey_poses_xy = np.empty((0, 2))
     mode, survey, reason = recipe.sampling.walls, None, ""
     inside: npt.NDArray[np.bool_] | None = None  # the building's inside, for faces (auto finds it first)
     if mode is WallMode.AUTO:
         with step("sample"):
             # how many poses the survey would take, from the floor faces would have: no more than a glance
-            cell_px = max(gap / scale.metres_per_pixel, 1.0)
             inside = _building_inside(walls, recipe, cell_px)
             area = float(inside.sum()) * (cell_px * scale.metres_per_pixel) ** 2
             poses = area / recipe.sampling.survey_spacing_m**2
@@ -273,7 +273,6 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     else:
         levels = z_levels(ext.z_min_m, ext.height_m, ext.z_gap_m or gap)
         with step("sample"):
-            cell_px = max(gap / scale.metres_per_pixel, 1.0)
             offset = np.array([x0, y0], dtype=np.float64)
             xy_parts: list[tuple[InkClass, FloatArray]] = []
             cells = added_points = 0
