@@ -140,9 +140,17 @@ def test_walls_auto_faces_where_the_survey_cannot_be_used(building: Path, tmp_pa
     fig = res.report.figures
     assert fig["walls_chosen"] == "faces"
     assert fig["walls_reason"].startswith("faces, because the survey could not be used: ")
-    assert f"the walls enclose {fig['inside_m2']:,.0f} m2 of free space" in fig["walls_reason"]
+    assert f"the faces toward the {fig['inside_m2']:,.0f} m2 of free space the walls enclose" in fig["walls_reason"]
     faces = build_map(building, walls="faces", **opts)
     np.testing.assert_array_equal(res.points, faces.points)  # the very faces map
+    # A spacing of 0.3 m would take about 440 poses over the room's 40 m2: the survey is not tried at all.
+    res = build_map(building, walls="auto", **{**opts, "survey_spacing_m": 0.3})
+    fig = res.report.figures
+    poses = fig["inside_m2"] / 0.3**2
+    assert fig["walls_chosen"] == "faces" and "survey_poses" not in fig and poses > 300
+    assert fig["walls_reason"].startswith(f"faces, because the survey was not tried: its {fig['inside_m2']:,.0f} m2 "
+                                          f"of free space would take about {poses:,.0f} poses, more than the 300")
+    assert "the faces toward that free space and its floor are in the map" in fig["walls_reason"]
     # Two walls 7.7 m apart that enclose nothing: no survey, every face, no floor.
     draw_walls(tmp_path / "open.png", (600, 1000), [(100, 100, 500, 130), (100, 900, 500, 930)])
     res = build_map(tmp_path / "open.png", walls="auto", floor_close_m=1.0, **opts)

@@ -166,6 +166,32 @@ def test_survey_casts_against_the_exact_walls(tmp_path: Path) -> None:
     assert np.median(d) < 0.02 and np.quantile(d, 0.95) < GAP
 
 
+def test_faces_keeps_the_inner_ring_of_a_dxf(tmp_path: Path) -> None:
+    """--walls faces on a geometry drawing: the outer line of the double-line walls is the back of the wall,
+    dropped; the inner line, the column and the window (between the lines, below the sill and above the head) are
+    kept; the floor covers the room inside the inner line."""
+    res = build_map(make_dxf(tmp_path / "room.dxf"), gap_m=GAP, walls="faces")
+    fig = res.report.figures
+    walls = res.points[res.points[:, 2] > 0.05]
+    (cx, cy), r = COLUMN
+    d_in = _dist_to_segments(walls[:, :2], _segments(INNER))
+    d_col = np.abs(np.linalg.norm(walls[:, :2] - np.array([cx, cy]), axis=1) - r)
+    assert not (_dist_to_segments(walls[:, :2], _segments(OUTER)) < 0.05).any()
+    d_window = _dist_to_segments(walls[:, :2], [WINDOW])
+    assert np.minimum(np.minimum(d_in, d_col), d_window).max() < 0.02
+    assert (d_window < 0.02).sum() >= 2.0 / GAP * 3  # the window line, below the sill and above the head
+    inner = walls[d_in < 0.02]
+    # the inner ring whole: every 0.2 m of its 30.4 m at each of the 15 levels above the floor
+    assert len(inner) >= 0.95 * (2 * (9.6 + 5.6) / GAP) * 15
+    assert fig["hidden_face_points"] >= 2 * (10 + 6) / GAP
+    # in whole cells of the 2D voxel filter free of ink: the room, less at most a cell along each side
+    assert (9.6 - 2 * GAP) * (5.6 - 2 * GAP) - 0.1 <= fig["inside_m2"] <= 9.6 * 5.6
+    floor = res.points[-fig["floor_points"] :]
+    assert np.all(floor[:, 2] == 0.0)
+    assert floor[:, 0].min() > 0.2 and floor[:, 0].max() < 9.8 and floor[:, 1].min() > 0.2
+    assert floor[:, 1].max() < 5.8
+
+
 def _pdf_of_room(path: Path, scale: float) -> Path:
     """The room drawn in a PDF at 1:``scale``, walls as thin lines of colour #0000ff, from the page's bottom-left
     corner plus 20 mm."""

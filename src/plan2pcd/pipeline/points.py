@@ -363,9 +363,11 @@ def _auto_faces(figures: dict[str, Any], recipe: BuildRecipe, survey_failed: str
     """``--walls auto`` where the survey could not be used: faces where the walls enclose free space, else every
     face (outline, no floor); in the report, which and why."""
     if figures["inside_m2"] > 0:
-        why = (f"faces, because {survey_failed}; the walls enclose {figures['inside_m2']:,.0f} m2 of free space, "
-               f"the faces toward it and its floor are in the map, {figures['hidden_face_points']:,} points on the "
-               "backs of walls are not")
+        # a survey left untried for its size has named the free space's area already
+        where = ("that free space" if survey_failed.startswith("the survey was not tried")
+                 else f"the {figures['inside_m2']:,.0f} m2 of free space the walls enclose")  # fmt: skip
+        why = (f"faces, because {survey_failed}; the faces toward {where} and its floor are in the map, "
+               f"{figures['hidden_face_points']:,} points on the backs of walls are not")
         return {"walls_chosen": "faces", "walls_reason": why}
     why = (f"outline, because {survey_failed}; and the walls enclose no free space (openings up to --floor-close "
            f"{recipe.extrusion.floor_close_m:g} m closed), so every face is in the map and there is no floor")
