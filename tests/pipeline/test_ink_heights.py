@@ -129,6 +129,36 @@ def test_survey_sees_a_counter_as_a_counter(plan: Path) -> None:
     assert res.report.figures["classes"]["furniture"]["points"] > 0
 
 
+def test_faces_sees_the_wall_above_a_counter_against_it(tmp_path: Path) -> None:
+    """--walls faces: a counter (furniture, 0.7 m) stands against the north wall. The wall's face behind it is
+    hidden up to the counter's top and seen above it; elsewhere the wall's face stands from the floor; the back
+    of the wall is nowhere; the counter's front stands to its own top. Outline keeps the face behind it whole."""
+    img = np.asarray(cv2.imread(str(_drawing(tmp_path / "plan.png"))), dtype=np.uint8)
+    counter: Rect = (70, 60, 120, 90)  # 1 x 0.6 m, touching the north wall's inner face (row 60)
+    _paint(img, counter, BLACK)
+    cv2.imwrite(str(tmp_path / "plan.png"), img)
+    res = build_map(tmp_path / "plan.png", **_options(walls="faces"))
+    behind = _in(res, (counter[0] + 4, 55, counter[2] - 4, 60))  # the wall's inner half behind the counter
+    levels = np.unique(behind[:, 2])
+    assert levels.min() > HEIGHTS["furniture_height_m"] and levels.max() == pytest.approx(HEIGHTS["height_m"])
+    assert len(levels) >= (HEIGHTS["height_m"] - HEIGHTS["furniture_height_m"]) / 0.1 - 1  # every level above
+    beside = _in(res, (330, 55, 520, 60))  # the same face, with nothing in front of it
+    assert _z_range(beside) == (0.0, HEIGHTS["height_m"])
+    assert len(_in(res, (60, 50, 540, 52))) == 0  # the wall's outer face, all along
+    front = _in(res, (counter[0] + 4, 87, counter[2] - 4, 90))
+    assert _z_range(front) == (0.0, HEIGHTS["furniture_height_m"])
+    fig = res.report.figures
+    # 1 m of wall at gap 0.1, less the cells at the counter's ends, which see the room past its corners
+    assert 7 <= fig["faces_above_furniture_points"] <= 10
+    # the wall points above the counter are wall points in 2D once (in the report and the result)
+    uv = res.pixel_to_map.inverse(res.wall_points_xy)
+    on = (uv[:, 0] >= counter[0] + 4) & (uv[:, 0] <= counter[2] - 4) & (uv[:, 1] >= 55) & (uv[:, 1] <= 60)
+    assert on.sum() == len(behind) // len(levels)
+    # outline keeps every face: the wall's face behind the counter too, from the floor to the top
+    outline = build_map(tmp_path / "plan.png", **_options(walls="outline"))
+    assert _z_range(_in(outline, (counter[0] + 4, 55, counter[2] - 4, 60))) == (0.0, HEIGHTS["height_m"])
+
+
 def test_recipe_rebuilds_the_same_bytes(plan: Path, tmp_path: Path) -> None:
     first = build_map(plan, tmp_path / "a.pcd", **_options(ink="classify"))
     assert first.recipe_path is not None

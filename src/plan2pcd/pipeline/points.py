@@ -48,6 +48,7 @@ Spans = list[tuple[float, float]]
 # floor; a few seconds of rays); a larger one gets the faces map: the A0 sheet's survey took 10 s only to be refused.
 AUTO_MAX_POSES = 300
 OWN_HEIGHT = (InkClass.WINDOW, InkClass.FURNITURE, InkClass.MACHINE)  # classes with heights of their own
+LOW_CLASSES = (InkClass.FURNITURE, InkClass.MACHINE)  # ... standing on the floor, lower than the walls
 
 
 @dataclass
@@ -253,6 +254,10 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                                              _exact_model(walls, recipe))  # fmt: skip
         mode = WallMode.SURVEY if survey is not None else WallMode.FACES
     surface = outline(mask) if mode in (WallMode.OUTLINE, WallMode.FACES) else mask
+    tall = _tall_mask(walls)
+    # Furniture and machines stand lower than the walls: a wall's face behind a counter is a face above it, so
+    # the taller classes' faces are the outline of their own ink, the low classes' the outline of all of it.
+    tall_surface = outline(tall) if tall is not None and mode in (WallMode.OUTLINE, WallMode.FACES) else None
     ext = recipe.extrusion
     class_points: dict[InkClass, int] = {}
     if mode is WallMode.SURVEY:
@@ -282,7 +287,8 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                 xy_parts, sections = geometry_points(walls.vector, mode, levels, gap)
             else:
                 for cls, part in walls.parts:
-                    part_surface = surface if len(walls.parts) == 1 else cv2.bitwise_and(surface, part)
+                    of = tall_surface if tall_surface is not None and cls not in LOW_CLASSES else surface
+                    part_surface = of if len(walls.parts) == 1 else cv2.bitwise_and(of, part)
                     if not cv2.countNonZero(part_surface):
                         continue
                     samples = voxel_grid_2d(part_surface, cell_px)
@@ -295,10 +301,13 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                     union_samples = samples if len(walls.parts) == 1 else None
             floor_xy = np.empty((0, 2))
             faces: dict[str, Any] = {}
+            raised: list[tuple[InkClass, FloatArray, FloatArray]] = []  # faces: walls seen above furniture
             if mode is WallMode.FACES:
-                xy_parts, sections, floor_xy, faces = _facing_inside(walls, recipe, xy_parts, sections, cell_px,
-                                                                     offset, inside)  # fmt: skip
-            wall_xy = np.concatenate([xy[:, :2] for _, xy in xy_parts + sections] or [np.empty((0, 2))])
+                xy_parts, sections, raised, floor_xy, faces = _facing_inside(walls, recipe, xy_parts, sections,
+                                                                             cell_px, offset, levels, inside)
+            wall_xy = np.concatenate([xy[:, :2] for _, xy in xy_parts + sections] + [xy for _, xy, _ in raised]
+                                     or [np.empty((0, 2))])  # fmt: skip
+            sections += [(cls, extrude(xy, lv)) for cls, xy, lv in raised]
             if ext.floor and mode is not WallMode.FACES:
                 if walls.free_mask is not None:
                     floor_xy = _known_floor_points(walls.free_mask, cell_px, offset, to_map)
@@ -515,8 +524,10 @@ def _classes_of_points(xy: FloatArray, walls: DrawingWalls, to_map: PixelToMap) 
 
 
 def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoints, sections: ClassPoints,
-                   cell_px: float, offset: FloatArray, inside: npt.NDArray[np.bool_] | None = None,
-                   ) -> tuple[ClassPoints, ClassPoints, FloatArray, dict[str, Any]]:  # fmt: skip
+                   cell_px: float, offset: FloatArray, levels: FloatArray,
+                   inside: npt.NDArray[np.bool_] | None = None,
+                   ) -> tuple[ClassPoints, ClassPoints, list[tuple[InkClass, FloatArray, FloatArray]], FloatArray,
+                              dict[str, Any]]:  # fmt: skip
     """``--walls faces``: the wall points a robot inside the building sees, and the floor it stands on.
 
     The building's inside is found on the grid of the 2D voxel filter: an occupancy map's known free space, or
@@ -524,26 +535,73 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
     wider than the maximum wall thickness, left out). Wall points are kept in cells beside it, and where it lies
     farther than a wall's thickness (ink it says nothing of); dropped are the back faces of walls whose front
     faces the inside, which a LiDAR inside never sees. With both faces of a wall in one NDT voxel, its Gaussian
-    lies inside the wall, off the face the scan sees."""
+    lies inside the wall, off the face the scan sees.
+
+    Furniture and machines in the map stand only to their own heights: a wall behind a counter is hidden below
+    the counter's top and seen above it. So a point of a taller class that faces the inside only once the low
+    classes up to some top are taken away is kept at its levels above that top (the lowest such top): returned on
+    their own, as (class, 2D points, levels)."""
     to_map = walls.pixel_to_map
     cell_m = cell_px * to_map.metres_per_pixel
     inside = _building_inside(walls, recipe, cell_px) if inside is None else inside
     back = recipe.preprocess.max_wall_thickness_m / cell_m + 1.0
-    hidden = 0
+    ext = recipe.extrusion
+    # The inside with the low classes up to each of their tops taken away, lowest top first: a wall that faces
+    # it is seen above that top.
+    tiers: list[tuple[npt.NDArray[np.bool_], float]] = []
+    if _tall_mask(walls) is not None:
+        low = [(class_spans(cls, ext, ext.height_m)[-1][1], part) for cls, part in walls.parts if cls in LOW_CLASSES]
+        for top in sorted({t for t, _ in low}):
+            mask = walls.wall_mask.copy()
+            for t, part in low:
+                if t <= top:
+                    mask[part > 0] = 0
+            tiers.append((_inside_of(mask, recipe, cell_px, cell_m), top))
+    hidden = above = 0
+
+    def cells_of(xy: FloatArray) -> npt.NDArray[np.int64]:
+        return np.floor((to_map.inverse(xy[:, :2]) - offset) / cell_px).astype(np.int64)
 
     def seen(xy: FloatArray) -> FloatArray:
         nonlocal hidden
-        uv = to_map.inverse(xy[:, :2]) - offset
-        keep = facing_inside(np.floor(uv / cell_px).astype(np.int64), inside, back)
+        keep = facing_inside(cells_of(xy), inside, back)
         hidden += int((~keep).sum())
         return xy[keep]
 
-    xy_parts = [(cls, seen(xy)) for cls, xy in xy_parts]
+    kept: ClassPoints = []
+    raised = []  # points of walls behind furniture or machines, and the levels they are seen at
+    for cls, xy in xy_parts:
+        cells = cells_of(xy)
+        keep = facing_inside(cells, inside, back)
+        kept.append((cls, xy[keep]))
+        unseen = ~keep
+        for tier, top in tiers if cls not in LOW_CLASSES else []:
+            lv = levels_in(levels, class_spans(cls, ext, float(levels[-1])))
+            lv = lv[lv > top + 1e-9]
+            high = unseen & facing_inside(cells, tier, back)  # hidden by low ink up to ``top``, seen above it
+            if len(lv) and high.any():
+                raised.append((cls, xy[high], lv))
+                above += int(high.sum())
+                unseen &= ~high
+        hidden += int(unseen.sum())
     sections = [(cls, seen(pts)) for cls, pts in sections]
     cy, cx = np.nonzero(inside)
     floor_xy = to_map.apply((np.stack([cx, cy], axis=1) + 0.5) * cell_px + offset)
     figures = {"inside_m2": round(float(inside.sum()) * cell_m**2, 2), "hidden_face_points": hidden}
-    return xy_parts, sections, floor_xy, figures
+    if tiers:
+        figures["faces_above_furniture_points"] = above
+    return kept, sections, raised, floor_xy, figures
+
+
+def _tall_mask(walls: DrawingWalls) -> Mask | None:
+    """A drawing's ink in the map without its furniture and machines (None: it has none, or is geometry)."""
+    low = [part for cls, part in walls.parts if cls in LOW_CLASSES]
+    if not low or walls.vector is not None:
+        return None
+    tall = walls.wall_mask.copy()
+    for part in low:
+        tall[part > 0] = 0
+    return tall
 
 
 def _building_inside(walls: DrawingWalls, recipe: BuildRecipe, cell_px: float) -> npt.NDArray[np.bool_]:
@@ -555,7 +613,12 @@ def _building_inside(walls: DrawingWalls, recipe: BuildRecipe, cell_px: float) -
         share = np.zeros(samples.grid_shape, dtype=np.float64)
         share[samples.cells[:, 1], samples.cells[:, 0]] = samples.counts / cell_px**2
         return np.asarray(share >= 0.5, dtype=np.bool_)  # cells mostly known free, as an occupancy map's floor
-    samples = voxel_grid_2d(walls.wall_mask if walls.vector is None else _closed(walls, recipe), cell_px)
+    return _inside_of(walls.wall_mask if walls.vector is None else _closed(walls, recipe), recipe, cell_px, cell_m)
+
+
+def _inside_of(mask: Mask, recipe: BuildRecipe, cell_px: float, cell_m: float) -> npt.NDArray[np.bool_]:
+    """The free space the ink of ``mask`` encloses, on the grid of the 2D voxel filter (cells of ``cell_px``)."""
+    samples = voxel_grid_2d(mask, cell_px)
     occupied = np.zeros(samples.grid_shape, dtype=np.uint8)
     occupied[samples.cells[:, 1], samples.cells[:, 0]] = 1
     return building_inside(occupied, math.ceil(recipe.extrusion.floor_close_m / cell_m), 1.0 / cell_m**2,
