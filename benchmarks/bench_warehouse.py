@@ -11,14 +11,17 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
    origin pixel placed so that the map frame is the world frame, the yaml's threshold), for ``--walls fill``,
    ``outline --floor``, ``faces``, ``survey`` and ``auto``, every other option at its default.
    With ``--aligned`` the same maps are built again with the measured offset taken out of the origin (and the
-   rotation into ``rotate_deg``), to tell the map's placement from the map's content.
+   rotation into ``rotate_deg``) and their floor at the world's floor (``z_min``: the area-weighted median height
+   of the world's upward faces below 0.5 m), to tell the map's placement from the map's content. ``--height``
+   gives the walls' height above the floor (a site knows its own; the warehouse's walls are 9 m).
 4. VLP-16 scans are simulated along a drive through the aisles (two loops, 0.6 m/s, rounded corners),
    and every scan is localized on each map with plan2pcd's NDT (Autoware's defaults), the first guess the first
    true pose, then constant velocity. Printed per map: the pose error (3D and horizontal) median and 95th
    percentile against the true poses, the heading error, the failures, beside the LiDAR map's (the scans at
    their true poses, voxel filtered at 0.2 m: the reference measured in the same run).
 
-Run: ``.venv/bin/python benchmarks/bench_warehouse.py [--data DIR] [--aligned]`` (needs ``plan2pcd[gazebo]``).
+Run: ``.venv/bin/python benchmarks/bench_warehouse.py [--data DIR] [--aligned] [--height M]`` (needs
+``plan2pcd[gazebo]``).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ from plan2pcd.evaluation.sequence import localize_sequence, summarize
 from plan2pcd.localization.config import NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher, prepare_scan
 from plan2pcd.modes import WallMode
+from plan2pcd.recipe.model import Extrusion
 from plan2pcd.simulation.gazebo import gazebo_scene
 from plan2pcd.simulation.lidar import VLP16
 from plan2pcd.simulation.run import lidar_map, simulate_scans
@@ -105,6 +109,19 @@ def world_slice(scene: Scene, heights: np.ndarray, step_m: float = 0.01) -> np.n
             n = max(2, int(np.linalg.norm(b - a) / step_m) + 1)
             pts.append(a[None] + (b - a)[None] * np.linspace(0, 1, n)[:, None])
     return np.concatenate(pts)
+
+
+def floor_height(scene: Scene, below_m: float = 0.5) -> float:
+    """The height of the world's floor: the area-weighted median z of the upward faces lower than ``below_m``."""
+    v, f = scene_triangles(scene)
+    tri = v[f]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(normal, axis=1)
+    z = tri[:, :, 2].mean(axis=1)
+    up = (normal[:, 2] > 0.99 * 2 * area) & (z < below_m) & (area > 0)
+    order = np.argsort(z[up])
+    cum = np.cumsum(area[up][order])
+    return float(z[up][order][np.searchsorted(cum, cum[-1] / 2)])
 
 
 def fit_offset(cells: np.ndarray, slice_xy: np.ndarray, cell_m: float = 0.01) -> dict[str, float]:
@@ -179,7 +196,10 @@ def evaluate(name: str, points: np.ndarray, prepared: list[np.ndarray], sim: Any
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA, help="the warehouse_aws folder")
-    ap.add_argument("--aligned", action="store_true", help="also build the maps with the measured offset removed")
+    ap.add_argument("--aligned", action="store_true",
+                    help="also build the maps with the measured offset removed and their floor at the world's")
+    ap.add_argument("--height", type=float, default=None,
+                    help="the walls' height above the floor (default: build_map's, 3 m; the warehouse's are 9 m)")
     args = ap.parse_args()
     data: Path = args.data
     world_path = data / "worlds" / "no_roof_small_warehouse.world"
@@ -195,9 +215,11 @@ def main() -> None:
     fit = fit_offset(cells, slice_xy)
     print(f"2D map: {image.name} ({grey.shape[1]} x {grey.shape[0]} px at {res} m, origin {origin}), "
           f"{len(cells):,} occupied cells (grey < {threshold})")  # fmt: skip
+    floor_z = floor_height(scene)
     print(f"alignment (map cells onto the world slice at {SLICE_Z_M[0]:.1f}..{SLICE_Z_M[-1]:.1f} m): "
           f"dx {fit['dx_m']:+.3f} m, dy {fit['dy_m']:+.3f} m, rotation {fit['rotation_deg']:+.3f} deg; "
-          f"median distance {fit['median_before_m']:.3f} m as placed, {fit['median_after_m']:.3f} m moved")  # fmt: skip
+          f"median distance {fit['median_before_m']:.3f} m as placed, {fit['median_after_m']:.3f} m moved; "
+          f"the world's floor at z = {floor_z:+.3f} m")  # fmt: skip
 
     via = rounded(CORNERS, CORNER_RADIUS_M)
     traj = Trajectory(path=PathTrajectory(via=[ViaPoint(x=x, y=y, speed_m_s=SPEED_M_S) for x, y in via]))
@@ -219,23 +241,26 @@ def main() -> None:
     if "auto" in {m.value for m in WallMode}:
         modes.append(("auto", {"walls": "auto"}))
     h = grey.shape[0]
-    placed = {"yaml origin": (-origin[0] / res, h + origin[1] / res, math.degrees(origin[2]))}
+    placed = {"yaml origin": (-origin[0] / res, h + origin[1] / res, math.degrees(origin[2]), 0.0)}
     if args.aligned:
         # world = R(rot) @ map_as_placed + (dx, dy); the origin pixel moves by R^T (dx, dy), the rotation adds.
         a = math.radians(fit["rotation_deg"])
         d = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]]) @ (fit["dx_m"], fit["dy_m"])
-        ox, oy, deg = placed["yaml origin"]
-        placed["measured alignment"] = (ox - d[0] / res, oy + d[1] / res, deg + fit["rotation_deg"])
+        ox, oy, deg, _ = placed["yaml origin"]
+        placed["measured alignment"] = (ox - d[0] / res, oy + d[1] / res, deg + fit["rotation_deg"], floor_z)
     cfg = NdtConfig()
     prepared = [prepare_scan(s.astype(np.float64), cfg) for s in sim.scans]
     rows = [("LiDAR map (reference)", "-", evaluate("lidar", lidar_map(sim, 0.2), prepared, sim, cfg))]
     with tempfile.TemporaryDirectory() as tmp:
-        for where, (ox, oy, deg) in placed.items():
+        for where, (ox, oy, deg, z0) in placed.items():
+            wall_m = Extrusion.model_fields["height_m"].default if args.height is None else args.height
+            heights = {"z_min_m": z0, "height_m": z0 + wall_m}
             for label, opts in modes:
                 t = time.perf_counter()
                 try:
                     built = build_map(image, Path(tmp) / "map.pcd", force=True, metres_per_pixel=res,
-                                      origin_px=(ox, oy), rotate_deg=deg, threshold=threshold, **opts)  # fmt: skip
+                                      origin_px=(ox, oy), rotate_deg=deg, threshold=threshold, **heights,
+                                      **opts)  # fmt: skip
                 except Exception as exc:  # a refused build is a result too
                     print(f"{label} ({where}): build refused: {exc}")
                     continue
