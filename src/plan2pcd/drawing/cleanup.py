@@ -42,6 +42,14 @@ def to_grey(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
 
 
+def page_backed(like: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """An uninitialized array shaped as ``like``, for an OpenCV function to write into (``dst=``).
+
+    numpy asks the kernel for huge pages for large arrays (OpenCV's own allocations are mapped 4 kB at a time):
+    on an A0 sheet's 140 million pixels a new OpenCV array took longer to map into memory than to fill."""
+    return np.empty_like(like, dtype=np.uint8)
+
+
 def binarize(
     grey: npt.NDArray[np.uint8],
     method: Binarization = Binarization.OTSU,
@@ -65,11 +73,11 @@ def binarize(
             raise ParameterError(f"fixed binarization needs a threshold from 0 to 255, got {threshold}")
         # THRESH_BINARY_INV marks grey <= threshold; "darker than threshold" means grey < threshold.
         level = threshold - 1 if not invert else threshold
-        _, mask = cv2.threshold(grey, level, 1, polarity)
+        _, mask = cv2.threshold(grey, level, 1, polarity, dst=page_backed(grey))
     elif method is Binarization.OTSU:
         if int(grey.min()) == int(grey.max()):
             _raise_uniform(grey)
-        _, mask = cv2.threshold(grey, 0, 1, polarity | cv2.THRESH_OTSU)
+        _, mask = cv2.threshold(grey, 0, 1, polarity | cv2.THRESH_OTSU, dst=page_backed(grey))
     elif method is Binarization.ADAPTIVE:
         if block_size_px < 3 or block_size_px % 2 == 0:
             raise ParameterError(f"adaptive block size must be an odd number of pixels >= 3, got {block_size_px}")
@@ -146,11 +154,10 @@ def remove_thin_strokes(mask: Mask, min_thickness_px: int) -> Mask:
     # An opening by a k x k square. The dilation uses the mirrored anchor of the erosion, so that even k do not
     # shift the ink by a pixel (as cv2.morphologyEx does with an even kernel).
     a = (k - 1) // 2
-    eroded = cv2.erode(mask, kernel, anchor=(a, a), borderType=cv2.BORDER_REPLICATE)
+    eroded = cv2.erode(mask, kernel, dst=page_backed(mask), anchor=(a, a), borderType=cv2.BORDER_REPLICATE)
     b = k - 1 - a
-    return np.asarray(
-        cv2.dilate(eroded, kernel, anchor=(b, b), borderType=cv2.BORDER_CONSTANT, borderValue=0), dtype=np.uint8
-    )
+    cv2.dilate(eroded, kernel, dst=eroded, anchor=(b, b), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return np.asarray(eroded, dtype=np.uint8)
 
 
 def clear_regions(mask: Mask, regions: Sequence[Rect], offset: tuple[int, int] = (0, 0)) -> Mask:
@@ -176,10 +183,12 @@ def outline(mask: Mask) -> Mask:
     the image edge keeps no false face there.
     """
     kernel = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
-    eroded = cv2.erode(mask, kernel, borderType=cv2.BORDER_REPLICATE)
+    eroded = cv2.erode(mask, kernel, dst=page_backed(mask), borderType=cv2.BORDER_REPLICATE)
     # the eroded ink lies inside the ink: what the erosion took off is the boundary (OpenCV's arithmetic, one
-    # pass over an A0 sheet's 140 million pixels, where numpy's mask & (1 - eroded) made two temporaries)
-    return np.asarray(cv2.subtract(mask, eroded), dtype=np.uint8)
+    # pass over an A0 sheet's 140 million pixels, into the erosion's array, where numpy's mask & (1 - eroded)
+    # made two temporaries)
+    cv2.subtract(mask, eroded, dst=eroded)
+    return np.asarray(eroded, dtype=np.uint8)
 
 
 def check_wall_fraction(mask: Mask, max_fraction: float = 0.9) -> int:
