@@ -315,7 +315,7 @@ def main() -> None:
         boxes = wall_boxes([w["rect_m"] for w in truth["walls"]], 3.0, tuple(truth["building_m"]))
         for walls in ("fill", "outline"):
             res = build_map(sample_path("factory_recipe.yaml").parent / "factory.png", tmp / f"sample_{walls}.pcd",
-                            walls=walls, gap_m=0.2, min_thickness_px=4, min_area_px=200,
+                            walls=walls, ink="all", gap_m=0.2, min_thickness_px=4, min_area_px=200,
                             ignore=[tuple(truth["title_block_px"])], metres_per_pixel=truth["metres_per_pixel"],
                             origin_px=tuple(truth["origin_px"]), floor=True)  # fmt: skip
             del res
@@ -330,7 +330,7 @@ def main() -> None:
         rects = factory_rects()
         draw(rects, (100.0, 60.0), tmp / "factory100.png")
         build_map(tmp / "factory100.png", tmp / "factory100.pcd", metres_per_pixel=0.02, gap_m=0.2, floor=True,
-                  walls="fill")
+                  walls="fill", ink="all")
         boxes = wall_boxes(rects, 4.0, (100.0, 60.0))
         map_pts = read_pcd(tmp / "factory100.pcd").points
         matcher = NdtMatcher(map_pts, NdtConfig())

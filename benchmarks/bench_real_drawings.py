@@ -10,7 +10,8 @@ default: Otsu binarization, no colour selection, no cleanup. The map's wall poin
 tolerance of a traced wall) and recall (share of traced wall length within the tolerance of a map point).
 
 Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|faces|survey|auto] [--ink all|classify]
-[--scanned] [--json]`` (``--ink classify`` keeps only the ink told apart as walls and columns)
+[--scanned] [--json]`` (by default ``--walls fill --ink all``, the paper's method, the figures before any work on
+wall finding; ``--ink classify``, build_map's default, keeps only the ink told apart as walls and columns)
 (``--walls survey`` needs Open3D; ``--accept-partial`` builds the surveys that cover too little of the building
 instead of refusing them). Progress goes to stderr; the table (or JSON) to stdout.
 """
@@ -147,7 +148,8 @@ def main() -> None:
     ap.add_argument("--walls", choices=[m.value for m in WallMode], default="fill",
                     help="wall mode (default fill)")
     ap.add_argument("--ink", choices=["all", "classify"], default="all",
-                    help="all: every pixel of ink is wall (the default); classify: only walls and columns")
+                    help="all: every pixel of ink is wall (this script's default, as the paper's method; build_map's "
+                         "is classify); classify: only walls and columns")
     ap.add_argument("--scanned", action="store_true", help="build with --scanned (paper light evened out)")
     ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_M, help="metres (default 0.25)")
     ap.add_argument("--data", type=Path, default=DATA, help="the shared data folder (default ../shared/data)")
@@ -164,8 +166,7 @@ def main() -> None:
     if args.accept_partial and args.walls != "survey":
         sys.exit("bench_real_drawings: --accept-partial goes with --walls survey")
     extra: dict[str, Any] = {"survey_accept_partial": True} if args.accept_partial else {}
-    if args.ink != "all":
-        extra["ink"] = args.ink
+    extra["ink"] = args.ink
     if args.scanned:
         extra["scanned"] = True
     found = [(n, tw) for n, tw in drawings(args.data) if args.only is None or args.only in n]

@@ -366,7 +366,7 @@ def test_ink_classification_on_real_drawings_keeps_its_figures(shared_data: Path
     assert s.precision >= precision - 0.03
     assert s.recall >= recall - 0.03
     everything = wall_scores(
-        build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill").wall_points_xy,
+        build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill", ink="all").wall_points_xy,
         tw.segments,
     )
     assert s.precision > everything.precision  # classification must pay for itself
@@ -374,7 +374,7 @@ def test_ink_classification_on_real_drawings_keeps_its_figures(shared_data: Path
 
 # ------------------------------------------------------------------------------------------- the traced building
 
-AUTO_848_PASSES = 0.91  # what benchmarks/bench_real_localization.py printed for floor 848 with walls=auto
+AUTO_848_PASSES = 0.94  # what benchmarks/bench_real_localization.py printed for floor 848 with the defaults
 
 
 def _walls_drawing(tmp: Path) -> TracedWalls:
@@ -417,8 +417,9 @@ def test_a_map_localizes_in_the_building_traced_on_its_drawing(shared_data: Path
     scene = traced_scene(tw)
     cfg = AssessConfig(spacing_m=4.0, headings=2, trials=1)
     shares = {}
-    for walls in ("auto", "fill"):
-        res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.2, walls=walls)
+    paper: dict[str, Any] = {"walls": "fill", "ink": "all"}
+    for name, opts in (("auto", {}), ("fill", paper)):  # the defaults; the paper's map
+        res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.2, **opts)
         s = assess_map(res.points, res.recipe, scene, cfg).summary()
-        shares[walls] = s["passes"] / s["starts"]
+        shares[name] = s["passes"] / s["starts"]
     assert shares["auto"] >= AUTO_848_PASSES - 0.05 and shares["fill"] <= 0.05

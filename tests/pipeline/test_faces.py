@@ -40,7 +40,8 @@ def building(tmp_path: Path) -> Path:
 
 
 def test_back_faces_of_the_outer_walls_are_dropped(building: Path) -> None:
-    res = build_map(building, metres_per_pixel=MPP, gap_m=GAP, walls="faces", floor_close_m=2.0)
+    # every ink pixel a wall (--ink all), so that the dimension line below is in the map
+    res = build_map(building, metres_per_pixel=MPP, gap_m=GAP, walls="faces", floor_close_m=2.0, ink="all")
     xy = res.wall_points_xy
 
     def near(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:

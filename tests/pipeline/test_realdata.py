@@ -35,7 +35,7 @@ def test_real_plan_builds_with_walls_on_the_wall_pixels(shared_data: Path, name:
         pytest.skip(f"{path} not present")
     mpp = 0.1 if name.endswith("willow-full.pgm") else 0.05 if "willow" in name else 0.02
     gap = 0.2
-    res = build_map(path, metres_per_pixel=mpp, gap_m=gap, **{"walls": "fill", **options})
+    res = build_map(path, metres_per_pixel=mpp, gap_m=gap, **{"walls": "fill", "ink": "all", **options})
     assert res.wall_mask is not None
     mask = res.wall_mask
     from plan2pcd.drawing.cleanup import outline

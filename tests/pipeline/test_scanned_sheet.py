@@ -31,8 +31,9 @@ def scan(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_scanned_sheet_is_reported_and_the_suggestions_straighten_it(
     scan: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    plain = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, walls="fill")
-    res = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, scanned=True, walls="fill")
+    # every ink pixel a wall (--ink all), so that the paper Otsu takes for ink counts
+    plain = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, walls="fill", ink="all")
+    res = build_map(scan, metres_per_pixel=MPP, gap_m=0.1, scanned=True, walls="fill", ink="all")
     # Evened light: the dim right half of the paper is no longer ink.
     assert res.report.figures["wall_points_2d"] < 0.3 * plain.report.figures["wall_points_2d"]
     sheet_fig = res.report.figures["sheet"]

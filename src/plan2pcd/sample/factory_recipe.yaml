@@ -1,6 +1,7 @@
 version: 1
 drawing: factory.png
 preprocess:
+  ink: all
   min_thickness_px: 4
   min_area_px: 200
   ignore:

@@ -190,12 +190,13 @@ def truth() -> dict[str, Any]:
 
 
 def recipe() -> dict[str, Any]:
-    """A build recipe for the sample: scale from the scale bar and the 40 m dimension, title block ignored."""
+    """A build recipe for the sample: scale from the scale bar and the 40 m dimension, title block ignored; the
+    paper's method (every ink pixel left by the cleanup filters is wall, filled)."""
     (uw0, _), (uw1, _) = m_to_px(0, 0), m_to_px(BUILDING_M[0], 0)
     return {
         "version": 1,
         "drawing": "factory.png",
-        "preprocess": {"min_thickness_px": 4, "min_area_px": 200, "ignore": [list(TITLE_BLOCK_PX)]},
+        "preprocess": {"ink": "all", "min_thickness_px": 4, "min_area_px": 200, "ignore": [list(TITLE_BLOCK_PX)]},
         "scale": {
             "pairs": [
                 {"p1_px": list(SCALE_BAR_PX[0]), "p2_px": list(SCALE_BAR_PX[1]), "length_m": SCALE_BAR_M},
