@@ -338,10 +338,15 @@ def test_wall_finding_on_clinic_keeps_its_figures(shared_data: Path) -> None:
     if not path.is_file():
         pytest.skip(f"{path} not present")
     tw = read_rmf_level(path, "L1")
-    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill")
+    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill", ink="all")
     s = wall_scores(res.wall_points_xy, tw.segments)
     assert s.precision >= CLINIC_PRECISION - 0.03
     assert s.recall >= CLINIC_RECALL - 0.03
+    # with the defaults (--walls auto --ink classify: the faces map here), as docs/drawings.md reports them
+    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1)
+    assert res.report.figures["walls_chosen"] == "faces"
+    s = wall_scores(res.wall_points_xy, tw.segments)
+    assert s.precision >= 0.446 - 0.03 and s.recall >= 0.893 - 0.03
 
 
 # What benchmarks/bench_real_drawings.py --ink classify printed (walls=fill, gap 0.1 m, tolerance 0.25 m); see
