@@ -3,9 +3,9 @@
 Prints each figure beside a reference measured in the same run:
 - the whole build (``build_map``, drawing to PCD file) in a fresh process, wall time and peak memory, beside
   decoding the same PNG alone (``cv2.imread``);
-- the same build with ``--ink all`` (every ink pixel a wall; the default, ``classify``, tells ink classes apart
-  by shape, and its own step's time is printed), and with ``--walls fill --ink all`` (the paper's method; the
-  default walls, ``auto``, take the faces map on this sheet), run alternately with the default build;
+- the same build with ``--ink classify`` (ink classes told apart by shape), and with ``--walls fill`` (the
+  paper's method; the default is ``auto``, which takes the faces map on this sheet), run alternately with the
+  default build, with the classification step's own time;
 - the 2D voxel grid filter (``voxel_grid_2d`` on the wall mask) beside Open3D's ``voxel_down_sample`` (C++)
   on the same wall pixels as 3D points.
 
@@ -112,10 +112,10 @@ def main() -> None:
             return dict(json.loads(out.stdout))
 
         child("classify")  # untimed: numba compiles and caches its kernels if it has not yet
-        runs, every, faced = [], [], []
+        runs, classified, faced = [], [], []
         for _ in range(args.repeats):  # alternately, so that the builds see the same load
-            runs.append(child("classify"))
-            every.append(child("all"))
+            runs.append(child("all"))
+            classified.append(child("classify"))
             faced.append(child("all", "fill"))
         build = median([r["build_s"] for r in runs])
         peak = max(r["peak_rss_gb"] for r in runs)
@@ -125,19 +125,21 @@ def main() -> None:
             f"decoding the PNG alone: {median(decode):.2f} s; ratio {build / median(decode):.2f}x"
         )
         print("  steps (median s): " + ", ".join(f"{k} {v:.2f}" for k, v in steps.items()))
-        build_a = median([r["build_s"] for r in every])
-        steps_a = {k: median([r["timings"][k] for r in every]) for k in every[0]["timings"]}
+        build_c = median([r["build_s"] for r in classified])
+        steps_c = {k: median([r["timings"][k] for r in classified]) for k in classified[0]["timings"]}
         print(
-            f"build_map with --ink all (every ink pixel a wall): median {build_a:.2f} s over {args.repeats} runs, "
-            f"beside {build:.2f} s for the default build (--ink classify) in the same run; ratio "
-            f"{build / build_a:.2f}x; peak memory {max(r['peak_rss_gb'] for r in every):.2f} GB; "
-            f"points {every[0]['points']:,}"
+            f"build_map with --ink classify: median {build_c:.2f} s over {args.repeats} runs (target <= 2.0 s), "
+            f"beside {build:.2f} s for the default build in the same run; ratio {build_c / build:.2f}x; "
+            f"the classify step: median {steps_c['classify']:.2f} s"
         )
-        print("  steps (median s): " + ", ".join(f"{k} {v:.2f}" for k, v in steps_a.items()))
+        print("  steps (median s): " + ", ".join(f"{k} {v:.2f}" for k, v in steps_c.items()))
+        print(
+            f"  peak memory {max(r['peak_rss_gb'] for r in classified):.2f} GB (target <= 2.5 GB); "
+            f"points {classified[0]['points']:,}"
+        )
         build_f = median([r["build_s"] for r in faced])
         print(
-            f"build_map with --walls fill --ink all (the paper's method): median {build_f:.2f} s over "
-            f"{args.repeats} runs, "
+            f"build_map with --walls fill (the paper's method): median {build_f:.2f} s over {args.repeats} runs, "
             f"beside {build:.2f} s for the default build (auto: {runs[0]['walls_chosen']}) in the same run; ratio "
             f"{build / build_f:.2f}x; peak memory {max(r['peak_rss_gb'] for r in faced):.2f} GB; "
             f"points {faced[0]['points']:,}"

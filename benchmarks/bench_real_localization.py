@@ -14,8 +14,8 @@ started 0.3 m and 3 degrees off in ``--headings`` directions; a start passes wit
 per drawing and mode: the share of starts that pass and the median error.
 
 Run: ``.venv/bin/python benchmarks/bench_real_localization.py [--only NAME] [--walls fill,outline+floor,...]
-[--spacing 4]`` (needs Open3D; ``MODE+floor`` builds with ``--floor``, ``MODE+all`` with ``--ink all``
-instead of the default ``--ink classify``). Progress goes to stderr; the table to stdout.
+[--spacing 4]`` (needs Open3D; ``MODE+floor`` builds with ``--floor``, ``MODE+classify`` with ``--ink classify``,
+``MODE+all`` with ``--ink all``, the default). Progress goes to stderr; the table to stdout.
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ def run_one(name: str, tw: TracedWalls, modes: list[str], cfg: AssessConfig) -> 
         try:
             res = plan2pcd.build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=GAP_M, walls=walls,
                                      height_m=HEIGHT_M, floor="floor" in extra,
+                                     **({"ink": "classify"} if "classify" in extra else {}),
                                      **({"ink": "all"} if "all" in extra else {}))  # fmt: skip
             row["build_s"] = time.perf_counter() - t
             row["chosen"] = res.report.figures.get("walls_chosen", walls)
@@ -77,7 +78,8 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--only", default="", help="only drawings whose name contains this")
     ap.add_argument("--walls", default="fill,fill+floor,outline+floor,faces,survey,auto",
-                    help="wall modes, comma-separated; MODE+floor adds --floor, MODE+all --ink all")
+                    help="wall modes, comma-separated; MODE+floor adds --floor, MODE+classify --ink classify, "
+                         "MODE+all --ink all")
     ap.add_argument("--spacing", type=float, default=4.0, help="places every this many metres")
     ap.add_argument("--headings", type=int, default=2)
     args = ap.parse_args()

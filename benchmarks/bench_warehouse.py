@@ -8,8 +8,9 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
    ``occupied_thresh``) placed by the yaml's resolution and origin, against a horizontal slice of the world's
    meshes at 0.3 to 1.5 m; the offset (and rotation) that best fits them is measured and printed.
 3. Maps are built from the 2D map with ``plan2pcd.build_map`` (``metres_per_pixel`` the yaml's resolution, the
-   origin pixel placed so that the map frame is the world frame, the yaml's threshold), for ``--walls fill``,
-   ``outline --floor``, ``faces``, ``survey`` and ``auto``, every other option at its default.
+   origin pixel placed so that the map frame is the world frame, the yaml's threshold, ``--ink all``: every
+   occupied cell is an obstacle), for ``--walls fill``, ``outline --floor``, ``faces``, ``survey`` and ``auto``,
+   every other option at its default.
    With ``--aligned`` the same maps are built again with the measured offset taken out of the origin (and the
    rotation into ``rotate_deg``) and their floor at the world's floor (``z_min``: the area-weighted median height
    of the world's upward faces below 0.5 m), to tell the map's placement from the map's content. ``--height``
@@ -258,8 +259,9 @@ def main() -> None:
             for label, opts in modes:
                 t = time.perf_counter()
                 try:
+                    # every occupied cell an obstacle (--ink all): a SLAM map's cells are not a drawing's ink
                     built = build_map(image, Path(tmp) / "map.pcd", force=True, metres_per_pixel=res,
-                                      origin_px=(ox, oy), rotate_deg=deg, threshold=threshold, **heights,
+                                      origin_px=(ox, oy), rotate_deg=deg, threshold=threshold, ink="all", **heights,
                                       **opts)  # fmt: skip
                 except Exception as exc:  # a refused build is a result too
                     print(f"{label} ({where}): build refused: {exc}")

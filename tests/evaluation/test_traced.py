@@ -342,8 +342,8 @@ def test_wall_finding_on_clinic_keeps_its_figures(shared_data: Path) -> None:
     s = wall_scores(res.wall_points_xy, tw.segments)
     assert s.precision >= CLINIC_PRECISION - 0.03
     assert s.recall >= CLINIC_RECALL - 0.03
-    # with the defaults (--walls auto --ink classify: the faces map here), as docs/drawings.md reports them
-    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1)
+    # with --walls auto (the default: the faces map here) and --ink classify, as docs/drawings.md reports them
+    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, ink="classify")
     assert res.report.figures["walls_chosen"] == "faces"
     s = wall_scores(res.wall_points_xy, tw.segments)
     assert s.precision >= 0.446 - 0.03 and s.recall >= 0.893 - 0.03
@@ -379,7 +379,7 @@ def test_ink_classification_on_real_drawings_keeps_its_figures(shared_data: Path
 
 # ------------------------------------------------------------------------------------------- the traced building
 
-AUTO_848_PASSES = 0.94  # what benchmarks/bench_real_localization.py printed for floor 848 with the defaults
+AUTO_848_PASSES = 0.91  # what benchmarks/bench_real_localization.py printed for floor 848 with the defaults
 
 
 def _walls_drawing(tmp: Path) -> TracedWalls:

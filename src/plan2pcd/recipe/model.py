@@ -68,7 +68,7 @@ class Preprocess(_Section):
     min_thickness_px: Annotated[int, Field(ge=0)] = 0
     ignore: list[Rect] = []
     crop: Rect | None = None
-    ink: InkMode = InkMode.CLASSIFY  # classify: only the ink told apart as walls (and columns) is wall
+    ink: InkMode = InkMode.ALL  # classify: only the ink told apart as walls (and columns) is wall
     max_wall_thickness_m: Annotated[float, Field(gt=0, le=100.0)] = 0.6  # ... double lines up to this apart
     keep: list[InkClass] = []  # ... classes kept as wall besides walls and columns (furniture: at its height)
     classes: dict[MapClass, tuple[int, int, int]] = {}  # ink of this RGB colour (within the tolerance) is this class
