@@ -21,7 +21,7 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
    percentile against the true poses, the heading error, the failures, beside the LiDAR map's (the scans at
    their true poses, voxel filtered at 0.2 m: the reference measured in the same run).
 
-Run: ``.venv/bin/python benchmarks/bench_warehouse.py [--data DIR] [--aligned] [--height M]`` (needs
+Run: ``.venv/bin/python benchmarks/bench_warehouse.py [--data DIR] [--aligned] [--height M] [--floor-z Z]`` (needs
 ``plan2pcd[gazebo]``).
 """
 
@@ -199,6 +199,8 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=DATA, help="the warehouse_aws folder")
     ap.add_argument("--aligned", action="store_true",
                     help="also build the maps with the measured offset removed and their floor at the world's")
+    ap.add_argument("--floor-z", type=float, default=None,
+                    help="with --aligned: the maps' floor at this height instead of the measured one (metres)")
     ap.add_argument("--height", type=float, default=None,
                     help="the walls' height above the floor (default: build_map's, 3 m; the warehouse's are 9 m)")
     args = ap.parse_args()
@@ -216,11 +218,12 @@ def main() -> None:
     fit = fit_offset(cells, slice_xy)
     print(f"2D map: {image.name} ({grey.shape[1]} x {grey.shape[0]} px at {res} m, origin {origin}), "
           f"{len(cells):,} occupied cells (grey < {threshold})")  # fmt: skip
-    floor_z = floor_height(scene)
+    floor_z = floor_height(scene) if args.floor_z is None else args.floor_z
     print(f"alignment (map cells onto the world slice at {SLICE_Z_M[0]:.1f}..{SLICE_Z_M[-1]:.1f} m): "
           f"dx {fit['dx_m']:+.3f} m, dy {fit['dy_m']:+.3f} m, rotation {fit['rotation_deg']:+.3f} deg; "
           f"median distance {fit['median_before_m']:.3f} m as placed, {fit['median_after_m']:.3f} m moved; "
-          f"the world's floor at z = {floor_z:+.3f} m")  # fmt: skip
+          f"the maps' floor (aligned) at z = {floor_z:+.4f} m"
+          f"{' (given)' if args.floor_z is not None else ', the world floor'}")  # fmt: skip
 
     via = rounded(CORNERS, CORNER_RADIUS_M)
     traj = Trajectory(path=PathTrajectory(via=[ViaPoint(x=x, y=y, speed_m_s=SPEED_M_S) for x, y in via]))

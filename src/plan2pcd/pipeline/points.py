@@ -253,11 +253,12 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                                              _survey_parts(walls, recipe.extrusion),
                                              _exact_model(walls, recipe))  # fmt: skip
         mode = WallMode.SURVEY if survey is not None else WallMode.FACES
-    surface = outline(mask) if mode in (WallMode.OUTLINE, WallMode.FACES) else mask
-    tall = _tall_mask(walls)
+    faced = mode in (WallMode.OUTLINE, WallMode.FACES)
+    surface = outline(mask) if faced else mask
     # Furniture and machines stand lower than the walls: a wall's face behind a counter is a face above it, so
     # the taller classes' faces are the outline of their own ink, the low classes' the outline of all of it.
-    tall_surface = outline(tall) if tall is not None and mode in (WallMode.OUTLINE, WallMode.FACES) else None
+    tall = _tall_mask(walls) if faced else None
+    tall_surface = outline(tall) if tall is not None else None
     ext = recipe.extrusion
     class_points: dict[InkClass, int] = {}
     if mode is WallMode.SURVEY:
