@@ -206,6 +206,23 @@ def test_no_wall_class_says_which_classes_were_found(tmp_path: Path) -> None:
         build_map(tmp_path / "plan.png", metres_per_pixel=MPP, classes=classes)
 
 
+def test_classify_stops_where_walls_are_a_sliver_of_the_ink(tmp_path: Path) -> None:
+    """A sheet of text with one short wall: --ink classify keeps under 15 % of the ink and stops, naming the
+    share and the classes; --keep text (the text kept as wall) and --ink all build it."""
+    img = np.full((H_PX, W_PX), 255, np.uint8)
+    for row in range(30, H_PX - 10, 40):  # 0.8 m apart: rows of letters, not a block of ink
+        cv2.putText(img, "ROOM 101 OFFICE 12.5 m2", (10, row), cv2.FONT_HERSHEY_SIMPLEX, 0.6, 0, 1)
+    img[200:206, 250:300] = 0  # a 1 x 0.12 m wall
+    cv2.imwrite(str(tmp_path / "text.png"), img)
+    with pytest.raises(DrawingError, match=r"^--ink classify took only \d+\.\d% of the ink as walls or columns "
+                                           r"\(classes found: .*text [\d,]+ px.*\): expected a drawing whose walls "
+                                           r"are at least 15% of its ink"):  # fmt: skip
+        build_map(tmp_path / "text.png", metres_per_pixel=MPP, ink="classify", walls="fill")
+    assert len(build_map(tmp_path / "text.png", metres_per_pixel=MPP, ink="classify", walls="fill",
+                         keep=["text"]).points)  # fmt: skip
+    assert len(build_map(tmp_path / "text.png", metres_per_pixel=MPP, walls="fill").points)
+
+
 def test_command_line_classes_and_heights(plan: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from plan2pcd.cli import main
 

@@ -12,6 +12,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from plan2pcd import build_map
+from plan2pcd.errors import DrawingError
 
 PLANS = [
     ("floorplans_fp2b/example.png", {}),
@@ -54,3 +55,13 @@ def test_real_plan_builds_with_walls_on_the_wall_pixels(shared_data: Path, name:
     assert d.max() <= gap + mpp
     z = np.unique(res.points[:, 2])
     assert len(res.points) == len(res.wall_points_xy) * len(z)
+
+
+def test_classify_refuses_an_occupancy_grid_given_as_an_image(shared_data: Path) -> None:
+    """A SLAM map's cells are not a drawing's ink: --ink classify keeps 0.1 % of them as walls and stops."""
+    path = shared_data / "occupancy_willow_garage" / "willow-full-0.05.pgm"
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    with pytest.raises(DrawingError, match=r"--ink classify took only 0\.1% of the ink as walls or columns .*"
+                                           r"build it from its map\.yaml"):  # fmt: skip
+        build_map(path, metres_per_pixel=0.05, gap_m=0.2, walls="fill", threshold=90, ink="classify")

@@ -49,6 +49,9 @@ Spans = list[tuple[float, float]]
 AUTO_MAX_POSES = 300
 OWN_HEIGHT = (InkClass.WINDOW, InkClass.FURNITURE, InkClass.MACHINE)  # classes with heights of their own
 LOW_CLASSES = (InkClass.FURNITURE, InkClass.MACHINE)  # ... standing on the floor, lower than the walls
+# --ink classify stops below this share of the ink kept as wall: the real drawings of docs/drawings.md keep 30 %
+# (the airport terminal's grey zones) to 100 %; occupancy grids given as images 0.1 % (Willow Garage) to 39 %
+MIN_CLASSIFIED_WALL_SHARE = 0.15
 
 
 @dataclass
@@ -166,14 +169,23 @@ def image_walls(recipe: BuildRecipe, image: npt.NDArray[np.uint8], info: Drawing
         with step("classify"):
             classes = _ink_classes(mask, colours, scale.metres_per_pixel, recipe)
             full = classes.mask([*WALL_CLASSES, *(c for c in pre.keep if c not in OWN_HEIGHT)])
-            if cv2.countNonZero(full) == 0:
-                found = ", ".join(f"{c.value} {n:,} px" for c, n in classes.counts.items()) or "none"
+            kept_px = cv2.countNonZero(full)
+            found = ", ".join(f"{c.value} {n:,} px" for c, n in classes.counts.items()) or "none"
+            if kept_px == 0:
                 how = "--ink classify" if colours is None else "the classes by colour and shape"
                 raise DrawingError(
                     f"{how} found no walls or columns in the ink (classes found: {found}): expected "
                     "walls drawn as thick strokes, filled or hatched bands, or double lines, or ink of a "
                     "--class walls=#RRGGBB colour; keep a class with --keep CLASS, or take every pixel of ink "
                     "with --ink all"
+                )
+            share = kept_px / max(1, wall_pixels)
+            if pre.ink is InkMode.CLASSIFY and share < MIN_CLASSIFIED_WALL_SHARE:
+                raise DrawingError(
+                    f"--ink classify took only {share:.1%} of the ink as walls or columns (classes found: {found}): "
+                    f"expected a drawing whose walls are at least {MIN_CLASSIFIED_WALL_SHARE:.0%} of its ink (an "
+                    "occupancy grid's cells look like text and small shapes: build it from its map.yaml); keep a "
+                    "class with --keep CLASS, or take every pixel of ink with --ink all"
                 )
             parts = [(InkClass.WALL, full)] + [(c, classes.mask([c])) for c in OWN_HEIGHT if _in_map(c, recipe)]
             parts = [(c, m) for c, m in parts if c is InkClass.WALL or cv2.countNonZero(m)]
