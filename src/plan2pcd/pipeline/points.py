@@ -562,8 +562,8 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
     # The inside with the low classes up to each of their tops taken away, lowest top first: a wall that faces
     # it is seen above that top.
     tiers: list[tuple[npt.NDArray[np.bool_], float]] = []
-    if _tall_mask(walls) is not None:
-        low = [(class_spans(cls, ext, ext.height_m)[-1][1], part) for cls, part in walls.parts if cls in LOW_CLASSES]
+    low = [(class_spans(cls, ext, ext.height_m)[-1][1], part) for cls, part in walls.parts if cls in LOW_CLASSES]
+    if low and walls.vector is None:
         for top in sorted({t for t, _ in low}):
             mask = walls.wall_mask.copy()
             for t, part in low:
@@ -588,9 +588,9 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
         keep = facing_inside(cells, inside, back)
         kept.append((cls, xy[keep]))
         unseen = ~keep
+        class_levels = levels_in(levels, class_spans(cls, ext, float(levels[-1])))
         for tier, top in tiers if cls not in LOW_CLASSES else []:
-            lv = levels_in(levels, class_spans(cls, ext, float(levels[-1])))
-            lv = lv[lv > top + 1e-9]
+            lv = class_levels[class_levels > top + 1e-9]
             high = unseen & facing_inside(cells, tier, back)  # hidden by low ink up to ``top``, seen above it
             if len(lv) and high.any():
                 raised.append((cls, xy[high], lv))
