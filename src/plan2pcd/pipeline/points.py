@@ -323,7 +323,8 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             sections += [(cls, extrude(xy, lv)) for cls, xy, lv in raised]
             if ext.floor and mode is not WallMode.FACES:
                 if walls.free_mask is not None:
-                    floor_xy = _known_floor_points(walls.free_mask, cell_px, offset, to_map)
+                    # the map's known free space, the same cells as the faces map's floor
+                    floor_xy = _cell_centres(_building_inside(walls, recipe, cell_px), cell_px, offset, to_map)
                 else:
                     floor_mask = walls.wall_mask if walls.vector is None else _closed(walls, recipe)
                     union_samples = union_samples or voxel_grid_2d(floor_mask if walls.vector is not None else surface,
@@ -488,16 +489,11 @@ def _exact_model(walls: DrawingWalls, recipe: BuildRecipe) -> Triangles | None:
     return np.concatenate(verts), np.concatenate(faces)
 
 
-def _known_floor_points(free: Mask, cell_px: float, offset: FloatArray, to_map: PixelToMap) -> FloatArray:
-    """Floor points at the centres of the grid cells (of ``cell_px``) that are mostly known free space."""
-    c = max(1, round(cell_px))
-    h, w = free.shape
-    gh, gw = -(-h // c), -(-w // c)
-    padded = np.zeros((gh * c, gw * c), dtype=np.float32)
-    padded[:h, :w] = free
-    share = padded.reshape(gh, c, gw, c).mean(axis=(1, 3))
-    cy, cx = np.nonzero(share >= 0.5)
-    return to_map.apply((np.stack([cx, cy], axis=1) + 0.5) * c + offset)
+def _cell_centres(cells: npt.NDArray[np.bool_], cell_px: float, offset: FloatArray,
+                  to_map: PixelToMap) -> FloatArray:  # fmt: skip
+    """Map points at the centres of the true cells of a grid of ``cell_px`` (the 2D voxel filter's)."""
+    cy, cx = np.nonzero(cells)
+    return to_map.apply((np.stack([cx, cy], axis=1) + 0.5) * cell_px + offset)
 
 
 def building_model(walls: DrawingWalls, recipe: BuildRecipe) -> tuple[FloatArray, npt.NDArray[np.int64], FloatArray,
@@ -598,8 +594,7 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
                 unseen &= ~high
         hidden += int(unseen.sum())
     sections = [(cls, seen(pts)) for cls, pts in sections]
-    cy, cx = np.nonzero(inside)
-    floor_xy = to_map.apply((np.stack([cx, cy], axis=1) + 0.5) * cell_px + offset)
+    floor_xy = _cell_centres(inside, cell_px, offset, to_map)
     figures = {"inside_m2": round(float(inside.sum()) * cell_m**2, 2), "hidden_face_points": hidden}
     if tiers:
         figures["faces_above_furniture_points"] = above
