@@ -52,6 +52,25 @@ def test_otsu_on_a_uniform_image_names_the_problem() -> None:
         binarize(np.full((10, 10), 255, np.uint8))
 
 
+def test_otsu_refuses_an_occupancy_grid() -> None:
+    """map_saver's grid (occupied 0, unknown 205, free 254): Otsu would split the unknown grey from the free white,
+    so the unknown space would be wall; it stops and names the fix. A fixed threshold takes the occupied cells."""
+    grid = np.full((80, 100), 205, np.uint8)  # unknown all around
+    grid[20:60, 20:80] = 254  # the free space seen
+    grid[20:22, 20:80] = 0  # a wall
+    with pytest.raises(DrawingError, match=r"^the drawing looks like a ROS occupancy grid \(\d+% of its pixels are "
+                                           r"the unknown grey .*give --threshold 100"):  # fmt: skip
+        binarize(grid)
+    expected = np.zeros_like(grid)
+    expected[20:22, 20:80] = 1
+    np.testing.assert_array_equal(binarize(grid, Binarization.FIXED, threshold=100), expected)
+    # a drawing with a light grey zone (6 % of it, as grey fills on plans): still binarized by Otsu
+    drawing = np.full((100, 100), 255, np.uint8)
+    drawing[70:76, :] = 205
+    drawing[10:14, 10:90] = 0
+    assert binarize(drawing)[10:14, 10:90].all()
+
+
 def test_adaptive_needs_odd_block() -> None:
     with pytest.raises(ParameterError, match="odd"):
         binarize(_grey_with_wall(), Binarization.ADAPTIVE, block_size_px=10)

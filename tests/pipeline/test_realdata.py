@@ -65,3 +65,13 @@ def test_classify_refuses_an_occupancy_grid_given_as_an_image(shared_data: Path)
     with pytest.raises(DrawingError, match=r"--ink classify took only 0\.1% of the ink as walls or columns .*"
                                            r"build it from its map\.yaml"):  # fmt: skip
         build_map(path, metres_per_pixel=0.05, gap_m=0.2, walls="fill", threshold=90, ink="classify")
+
+
+def test_an_occupancy_grid_image_is_refused_with_otsu(shared_data: Path) -> None:
+    """A SLAM map's PGM given as a drawing: Otsu would make its unknown space wall (44,892 wall points against
+    5,454 with --threshold 90); the build stops and names the fix."""
+    path = shared_data / "occupancy_willow_garage" / "willow-full-0.05.pgm"
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    with pytest.raises(DrawingError, match=r"looks like a ROS occupancy grid \(46% of its pixels are the unknown"):
+        build_map(path, metres_per_pixel=0.05, gap_m=0.2, walls="fill")

@@ -77,6 +77,8 @@ def binarize(
     elif method is Binarization.OTSU:
         if int(grey.min()) == int(grey.max()):
             _raise_uniform(grey)
+        if not invert:
+            _refuse_occupancy_grid(grey)
         _, mask = cv2.threshold(grey, 0, 1, polarity | cv2.THRESH_OTSU, dst=page_backed(grey))
     elif method is Binarization.ADAPTIVE:
         if block_size_px < 3 or block_size_px % 2 == 0:
@@ -88,6 +90,24 @@ def binarize(
     else:  # pragma: no cover - exhaustive over the enum
         raise ParameterError(f"unknown binarization {method!r}")
     return np.asarray(mask, dtype=np.uint8)
+
+
+def _refuse_occupancy_grid(grey: npt.NDArray[np.uint8]) -> None:
+    """A :class:`DrawingError` for an image that looks like a ROS occupancy grid (map_saver's PGM: occupied 0,
+    unknown 205, free 254): Otsu's threshold falls between the unknown grey and the free white, so the unknown
+    space would become wall. Judged on every fourth row and column. Measured: the real drawings of
+    docs/drawings.md have at most 5.5 % of their pixels at 200-210, the occupancy grids of ../shared/data 17 to
+    60 %."""
+    sample = np.ascontiguousarray(grey[::4, ::4])
+    hist = cv2.calcHist([sample], [0], None, [256], [0, 256]).ravel() / sample.size
+    unknown, free = float(hist[200:211].sum()), float(hist[250:].sum())
+    if unknown >= 0.10 and free >= 0.20:
+        raise DrawingError(
+            f"the drawing looks like a ROS occupancy grid ({unknown:.0%} of its pixels are the unknown grey of 200 "
+            f"to 210, {free:.0%} free white): Otsu's threshold would take the unknown space for walls; expected "
+            "dark ink on light paper. Build it from its map.yaml, or give --threshold 100 (pixels darker than 100 "
+            "are walls)"
+        )
 
 
 def _raise_uniform(grey: npt.NDArray[np.uint8]) -> None:
