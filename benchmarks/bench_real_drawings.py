@@ -47,6 +47,29 @@ from plan2pcd.modes import WallMode
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAP_M = 0.1
 RMF_BUILDINGS = ("clinic", "airport_terminal", "hotel")
+# Drawings whose walls are one colour of their own, as a user sees them (and picks them in the studio): the hotel
+# draws its walls in one grey, its furniture, text and door swings in others. The clinic's walls are black like
+# its furniture, the airport's grey like its zone borders, the MLSTRUCT sheets one colour throughout.
+WALL_COLOUR_PLANS = ("rmf hotel",)
+
+
+def wall_colour(drawing: Path) -> tuple[int, int, int]:
+    """The drawing's most common colour that is not paper (every channel at 250 or more): its wall ink where the
+    walls have a colour of their own."""
+    import cv2
+
+    bgr = cv2.imread(str(drawing), cv2.IMREAD_COLOR).reshape(-1, 3)
+    ink = bgr[(bgr < 250).any(axis=1)]
+    colours, counts = np.unique(ink, axis=0, return_counts=True)
+    b, g, r = (int(v) for v in colours[int(np.argmax(counts))])
+    return (r, g, b)
+
+
+def user_options(name: str, tw: TracedWalls) -> dict[str, Any]:
+    """What a user would give beyond the scale: the walls' colour on the plans that have one."""
+    if name.startswith(WALL_COLOUR_PLANS):
+        return {"wall_color": wall_colour(tw.drawing)}
+    return {}
 
 
 def log(msg: str) -> None:
@@ -159,6 +182,8 @@ def main() -> None:
         action="store_true",
         help="with --walls survey: build partial surveys instead of refusing them (not the default)",
     )
+    ap.add_argument("--user-options", action="store_true",
+                    help="also the options a user would give: the walls' colour where the plan has one (the hotel)")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of the table")
     args = ap.parse_args()
     if not args.data.is_dir():
@@ -177,7 +202,10 @@ def main() -> None:
     t_all = time.perf_counter()
     for i, (name, tw) in enumerate(found, 1):
         log(f"[{i}/{len(found)}] {name}: {tw.width_px} x {tw.height_px} px at {tw.metres_per_pixel:.5f} m/px ...")
-        row = run_one(name, tw, args.walls, args.tolerance, extra)
+        mine = user_options(name, tw) if args.user_options else {}
+        row = run_one(name, tw, args.walls, args.tolerance, {**extra, **mine})
+        if mine:
+            row["user_options"] = {k: list(v) if isinstance(v, tuple) else v for k, v in mine.items()}
         rows.append(row)
         if "error" in row:
             log(f"    refused after {row['build_s']:.2f} s: {row['error']}")
@@ -190,7 +218,9 @@ def main() -> None:
         "scanned": args.scanned,
         "gap_m": GAP_M,
         "scale": "metres_per_pixel from the drawing's data (RMF: least squares over its measurements)",
-        "other_options": "defaults (Otsu binarization, no wall colour, no min area/thickness, no ignore/crop)",
+        "other_options": "defaults (Otsu binarization, no min area/thickness, no ignore/crop; "
+                         + ("the wall colour on " + ", ".join(WALL_COLOUR_PLANS) if args.user_options
+                            else "no wall colour") + ")",
         **({"survey_accept_partial": True} if args.accept_partial else {}),
         "tolerance_m": args.tolerance,
         "sample_m": DEFAULT_SAMPLE_M,

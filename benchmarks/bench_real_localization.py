@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 import plan2pcd
-from bench_real_drawings import drawings  # the same drawings, found the same way (this script's folder)
+from bench_real_drawings import drawings, user_options  # the same drawings, found the same way (this folder)
 from plan2pcd.errors import Plan2PcdError
 from plan2pcd.evaluation.assess import AssessConfig, assess_map
 from plan2pcd.evaluation.traced import TracedWalls, traced_scene
@@ -44,7 +44,8 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def run_one(name: str, tw: TracedWalls, modes: list[str], cfg: AssessConfig) -> list[dict[str, Any]]:
+def run_one(name: str, tw: TracedWalls, modes: list[str], cfg: AssessConfig,
+            more: dict[str, Any]) -> list[dict[str, Any]]:  # fmt: skip
     scene = traced_scene(tw, HEIGHT_M)
     rows = []
     for mode in modes:
@@ -55,7 +56,7 @@ def run_one(name: str, tw: TracedWalls, modes: list[str], cfg: AssessConfig) -> 
             res = plan2pcd.build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=GAP_M, walls=walls,
                                      height_m=HEIGHT_M, floor="floor" in extra,
                                      **({"ink": "classify"} if "classify" in extra else {}),
-                                     **({"ink": "all"} if "all" in extra else {}))  # fmt: skip
+                                     **({"ink": "all"} if "all" in extra else {}), **more)  # fmt: skip
             row["build_s"] = time.perf_counter() - t
             row["chosen"] = res.report.figures.get("walls_chosen", walls)
             a = assess_map(res.points, res.recipe, scene, cfg)
@@ -81,6 +82,8 @@ def main() -> None:
                     help="wall modes, comma-separated; MODE+floor adds --floor, MODE+classify --ink classify, "
                          "MODE+all --ink all")
     ap.add_argument("--spacing", type=float, default=4.0, help="places every this many metres")
+    ap.add_argument("--user-options", action="store_true",
+                    help="also the options a user would give: the walls' colour where the plan has one (the hotel)")
     ap.add_argument("--headings", type=int, default=2)
     args = ap.parse_args()
     found = [(n, tw) for n, tw in drawings(args.data) if args.only in n]
@@ -91,7 +94,7 @@ def main() -> None:
     t0 = time.perf_counter()
     rows = []
     for name, tw in found:
-        rows += run_one(name, tw, modes, cfg)
+        rows += run_one(name, tw, modes, cfg, user_options(name, tw) if args.user_options else {})
     print(f"gap {GAP_M} m, walls 0 to {HEIGHT_M:g} m, places every {args.spacing:g} m, {args.headings} headings, "
           f"starts {cfg.drift_m} m / {cfg.drift_deg:g} deg off, pass within {cfg.max_error_m} m / "
           f"{cfg.max_error_deg:g} deg; judge {cfg.judge} (resolution {cfg.resolution_m} m, leaf {cfg.leaf_m} m)\n")
