@@ -8,7 +8,7 @@ import pytest
 
 from plan2pcd import BuildRecipe
 from plan2pcd.errors import ParameterError
-from plan2pcd.modes import Binarization, WallMode
+from plan2pcd.modes import Binarization, MapClass, WallMode
 from plan2pcd.validation import revised
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "plan2pcd"
@@ -36,6 +36,16 @@ def test_with_options_takes_flat_options(tmp_path: Path) -> None:
     assert r.preprocess.binarization is Binarization.FIXED and r.preprocess.threshold == 120
     with pytest.raises(ParameterError, match="unknown build option"):
         _recipe(tmp_path).with_options(gapp=1)
+
+
+def test_colours_come_as_text_too(tmp_path: Path) -> None:
+    """As on the command line: "#RRGGBB" or "R,G,B" for the wall colour and the class colours."""
+    r = _recipe(tmp_path).with_options(wall_color="#6D6C5F")
+    assert r.preprocess.wall_color == (109, 108, 95)
+    r = _recipe(tmp_path).with_options(classes={"walls": "128,128,128", "furniture": "#000000"})
+    assert r.preprocess.classes == {MapClass.WALLS: (128, 128, 128), MapClass.FURNITURE: (0, 0, 0)}
+    with pytest.raises(ParameterError, match=r"^preprocess.wall_color: expected a colour as #RRGGBB or R,G,B .*got '#12'$"):
+        _recipe(tmp_path).with_options(wall_color="#12")
 
 
 def test_no_change_of_a_model_skips_its_validation() -> None:

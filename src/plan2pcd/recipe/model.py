@@ -54,6 +54,14 @@ class ScaleArea(_Section):
     area_m2: PositiveFloat
 
 
+def _colour(v: Any) -> Any:
+    if not isinstance(v, str):
+        return v
+    from plan2pcd.drawing.cleanup import parse_colour  # here: the drawing package reads this module
+
+    return parse_colour(v)
+
+
 class Preprocess(_Section):
     """How the drawing's wall ink is found."""
 
@@ -73,6 +81,17 @@ class Preprocess(_Section):
     keep: list[InkClass] = []  # ... classes kept as wall besides walls and columns (furniture: at its height)
     classes: dict[MapClass, tuple[int, int, int]] = {}  # ink of this RGB colour (within the tolerance) is this class
     scanned: bool = False  # a scanned sheet: paper light evened out; skew, frame and title block reported
+
+    @field_validator("wall_color", mode="before")
+    @classmethod
+    def _colour_text(cls, v: Any) -> Any:
+        """A colour may come as "#RRGGBB" or "R,G,B" text, as on the command line."""
+        return _colour(v)
+
+    @field_validator("classes", mode="before")
+    @classmethod
+    def _class_colours_text(cls, v: Any) -> Any:
+        return {k: _colour(c) for k, c in v.items()} if isinstance(v, dict) else v
 
     @model_validator(mode="after")
     def _check(self) -> Preprocess:
