@@ -44,7 +44,8 @@ def test_colours_come_as_text_too(tmp_path: Path) -> None:
     assert r.preprocess.wall_color == (109, 108, 95)
     r = _recipe(tmp_path).with_options(classes={"walls": "128,128,128", "furniture": "#000000"})
     assert r.preprocess.classes == {MapClass.WALLS: (128, 128, 128), MapClass.FURNITURE: (0, 0, 0)}
-    with pytest.raises(ParameterError, match=r"^preprocess.wall_color: expected a colour as #RRGGBB or R,G,B .*got '#12'$"):
+    with pytest.raises(ParameterError, match=r"^preprocess.wall_color: expected a colour as #RRGGBB or R,G,B "
+                                             r".*got '#12'$"):  # fmt: skip
         _recipe(tmp_path).with_options(wall_color="#12")
 
 
