@@ -4,6 +4,7 @@ Every configuration plan2pcd reads (recipes, NDT settings, scenes, LiDAR models,
 model; this module is the one place that turns a failed validation into the one-line error the command line
 prints, and the one way to change a model (``revised``): pydantic's copy with an update skips every
 validator, so a changed value would keep its raw type (a string where an enum belongs) and no rule would see it.
+Colours given as text (``"#RRGGBB"``, ``"R,G,B"``) are parsed here too, for the command line and the models alike.
 """
 
 from __future__ import annotations
@@ -100,3 +101,20 @@ def finite_numbers(words: list[str], n: int) -> list[float] | None:
         return None
     return values if len(values) == n and all(math.isfinite(v) for v in values) else None
 
+
+def parse_colour(text: str) -> tuple[int, int, int]:
+    """``"#RRGGBB"``, ``"RRGGBB"`` or ``"R,G,B"`` as an (R, G, B) tuple."""
+    t = text.strip()
+    try:
+        if "," in t:
+            parts = [int(p) for p in t.split(",")]
+        else:
+            h = t.lstrip("#")
+            if len(h) != 6:
+                raise ValueError
+            parts = [int(h[i : i + 2], 16) for i in (0, 2, 4)]
+    except ValueError:
+        parts = []
+    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
+        raise ParameterError(f"expected a colour as #RRGGBB or R,G,B with values 0-255, got {text!r}")
+    return (parts[0], parts[1], parts[2])

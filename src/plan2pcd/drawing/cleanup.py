@@ -16,6 +16,7 @@ from plan2pcd.drawing.scanned import flatten_light
 from plan2pcd.errors import DrawingError, ParameterError
 from plan2pcd.modes import Binarization, WallMode
 from plan2pcd.recipe.model import Preprocess
+from plan2pcd.validation import parse_colour
 
 Mask = npt.NDArray[np.uint8]
 Rect = tuple[int, int, int, int]
@@ -116,24 +117,6 @@ def _raise_uniform(grey: npt.NDArray[np.uint8]) -> None:
     raise DrawingError(
         f"the drawing is {what} (every pixel has grey level {level}): expected dark wall ink on light paper"
     )
-
-
-def parse_colour(text: str) -> tuple[int, int, int]:
-    """``"#RRGGBB"``, ``"RRGGBB"`` or ``"R,G,B"`` as an (R, G, B) tuple."""
-    t = text.strip()
-    try:
-        if "," in t:
-            parts = [int(p) for p in t.split(",")]
-        else:
-            h = t.lstrip("#")
-            if len(h) != 6:
-                raise ValueError
-            parts = [int(h[i : i + 2], 16) for i in (0, 2, 4)]
-    except ValueError:
-        parts = []
-    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
-        raise ParameterError(f"expected a colour as #RRGGBB or R,G,B with values 0-255, got {text!r}")
-    return (parts[0], parts[1], parts[2])
 
 
 def select_colour(image_bgr: npt.NDArray[np.uint8], rgb: tuple[int, int, int], tolerance: float) -> Mask:

@@ -25,7 +25,7 @@ from plan2pcd.modes import (
     WallMode,
     drawing_kind,
 )
-from plan2pcd.validation import revised, validated
+from plan2pcd.validation import parse_colour, revised, validated
 
 RECIPE_VERSION = 1
 INVALID = "invalid recipe: "
@@ -55,11 +55,7 @@ class ScaleArea(_Section):
 
 
 def _colour(v: Any) -> Any:
-    if not isinstance(v, str):
-        return v
-    from plan2pcd.drawing.cleanup import parse_colour  # here: the drawing package reads this module
-
-    return parse_colour(v)
+    return parse_colour(v) if isinstance(v, str) else v
 
 
 class Preprocess(_Section):
