@@ -23,6 +23,10 @@ class DrawingError(Plan2PcdError):
     """The drawing holds nothing that can be taken as walls (or nothing but walls)."""
 
 
+class OccupancyGridImageError(DrawingError):
+    """An image that looks like a ROS occupancy grid was given as a drawing (its map YAML reads it as a map)."""
+
+
 class OutputError(Plan2PcdError):
     """An output cannot be written: it exists (and overwriting was not asked for) or its folder is unwritable."""
 

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from plan2pcd import build_map
-from plan2pcd.errors import DrawingError, InputError, ParameterError
+from plan2pcd.errors import DrawingError, InputError, OccupancyGridImageError, ParameterError
 from plan2pcd.io.occupancy import occupancy_cells, read_occupancy_yaml
 from plan2pcd.pipeline.bundle import export_map
 from plan2pcd.recipe.model import load_recipe
@@ -140,3 +140,20 @@ def test_real_warehouse_map_in_its_frame() -> None:
     assert hi[0] <= -7.0 + 286 * 0.05 and hi[1] <= -10.5 + 423 * 0.05
     assert lo[0] < -6.5 and lo[1] < -10.0  # the walls reach the image's edges
     assert res.report.figures["source"]["occupied_cells"] > 3000
+
+
+def test_the_image_alone_is_refused_naming_its_yaml(tmp_path: Path) -> None:
+    """map_saver's pair (map.pgm and a map.yaml naming it): the image given alone as a drawing is refused (Otsu
+    would make its unknown cells wall), and the line names the YAML that reads it as a map."""
+    cv2.imwrite(str(tmp_path / "map.pgm"), _grid())
+    (tmp_path / "map.yaml").write_text(yaml.safe_dump({"image": "map.pgm", "resolution": RES,
+                                                      "origin": [*ORIGIN, 0.0]}))  # fmt: skip
+    (tmp_path / "other.yaml").write_text("image: elsewhere.pgm\nresolution: 0.05\n")
+    with pytest.raises(OccupancyGridImageError, match=r"^the drawing looks like a ROS occupancy grid .*"
+                                                      r"\(\S*map\.yaml names this image: plan2pcd build "
+                                                      r"\S*map\.yaml\)$"):  # fmt: skip
+        build_map(tmp_path / "map.pgm", metres_per_pixel=RES, gap_m=0.2, walls="fill")
+    (tmp_path / "map.yaml").unlink()
+    with pytest.raises(OccupancyGridImageError, match=r"or give --threshold 100 \(pixels darker than 100 are "
+                                                      r"walls\)$"):  # fmt: skip
+        build_map(tmp_path / "map.pgm", metres_per_pixel=RES, gap_m=0.2, walls="fill")

@@ -75,3 +75,4 @@ def test_an_occupancy_grid_image_is_refused_with_otsu(shared_data: Path) -> None
         pytest.skip(f"{path} not present")
     with pytest.raises(DrawingError, match=r"looks like a ROS occupancy grid \(46% of its pixels are the unknown"):
         build_map(path, metres_per_pixel=0.05, gap_m=0.2, walls="fill")
+

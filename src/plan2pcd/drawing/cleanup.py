@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.drawing.scanned import flatten_light
-from plan2pcd.errors import DrawingError, ParameterError
+from plan2pcd.errors import DrawingError, OccupancyGridImageError, ParameterError
 from plan2pcd.modes import Binarization, WallMode
 from plan2pcd.recipe.model import Preprocess
 from plan2pcd.validation import parse_colour
@@ -94,16 +94,16 @@ def binarize(
 
 
 def _refuse_occupancy_grid(grey: npt.NDArray[np.uint8]) -> None:
-    """A :class:`DrawingError` for an image that looks like a ROS occupancy grid (map_saver's PGM: occupied 0,
-    unknown 205, free 254): Otsu's threshold falls between the unknown grey and the free white, so the unknown
-    space would become wall. Judged on every fourth row and column. Measured: the real drawings of
+    """An :class:`OccupancyGridImageError` for an image that looks like a ROS occupancy grid (map_saver's PGM:
+    occupied 0, unknown 205, free 254): Otsu's threshold falls between the unknown grey and the free white, so the
+    unknown space would become wall. Judged on every fourth row and column. Measured: the real drawings of
     docs/drawings.md have at most 5.5 % of their pixels at 200-210, the occupancy grids of ../shared/data 17 to
     60 %."""
     sample = np.ascontiguousarray(grey[::4, ::4])
     hist = cv2.calcHist([sample], [0], None, [256], [0, 256]).ravel() / sample.size
     unknown, free = float(hist[200:211].sum()), float(hist[250:].sum())
     if unknown >= 0.10 and free >= 0.20:
-        raise DrawingError(
+        raise OccupancyGridImageError(
             f"the drawing looks like a ROS occupancy grid ({unknown:.0%} of its pixels are the unknown grey of 200 "
             f"to 210, {free:.0%} free white): Otsu's threshold would take the unknown space for walls; expected "
             "dark ink on light paper. Build it from its map.yaml, or give --threshold 100 (pixels darker than 100 "

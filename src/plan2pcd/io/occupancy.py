@@ -89,6 +89,20 @@ def read_occupancy_yaml(path: Path) -> OccupancyMeta:
     return OccupancyMeta(path, image_path, resolution, (xyz[0], xyz[1], 0.0), bool(negate), occ, free, str(mode))
 
 
+def map_yaml_naming(image: Path) -> Path | None:
+    """A map_server YAML beside ``image`` whose ``image`` is that file (the first by name), or None."""
+    image = Path(image).resolve()
+    for candidate in sorted(image.parent.glob("*.y*ml")):
+        try:
+            data = read_yaml(candidate)
+        except InputError:
+            continue
+        name = data.get("image") if isinstance(data, dict) else None
+        if isinstance(name, str) and name and (candidate.parent / name).resolve() == image:
+            return candidate
+    return None
+
+
 def occupancy_cells(grey: npt.NDArray[np.uint8], meta: OccupancyMeta) -> tuple[Mask, Mask]:
     """(occupied, free) masks of a map image's grey levels, as map_server classes them: the occupancy of a
     pixel is (255 - v) / 255 (v / 255 with ``negate``); above ``occupied_thresh`` occupied, below ``free_thresh``

@@ -23,10 +23,11 @@ from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_
 from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
 from plan2pcd.drawing.survey import SurveyNotTried, SurveyResult, Triangles, survey_points, wall_model
 from plan2pcd.drawing.vectors import sample_strokes, stroke_triangles
-from plan2pcd.errors import DrawingError
+from plan2pcd.errors import DrawingError, OccupancyGridImageError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
 from plan2pcd.geometry.vector import Stroke, VectorDrawing
 from plan2pcd.io.images import DrawingInfo, probe, read_drawing
+from plan2pcd.io.occupancy import map_yaml_naming
 from plan2pcd.modes import WALL_CLASSES, DrawingKind, InkClass, InkMode, MapClass, WallMode, drawing_kind
 from plan2pcd.pipeline.sources import (
     GEOMETRY_CLASSES,
@@ -151,7 +152,12 @@ def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawing
         x0, y0, x1, y1 = crop
         pre = recipe.preprocess
         image = read_drawing(drawing, colour=pre.wall_color is not None or bool(pre.classes))[y0:y1, x0:x1]
-    return image_walls(recipe, image, info, digest, to_map, scale, crop, step)
+    try:
+        return image_walls(recipe, image, info, digest, to_map, scale, crop, step)
+    except OccupancyGridImageError as exc:
+        if (yaml := map_yaml_naming(drawing)) is None:
+            raise
+        raise OccupancyGridImageError(f"{exc} ({yaml} names this image: plan2pcd build {yaml})") from None
 
 
 def image_walls(recipe: BuildRecipe, image: npt.NDArray[np.uint8], info: DrawingInfo, digest: str,
