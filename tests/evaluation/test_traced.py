@@ -377,6 +377,28 @@ def test_ink_classification_on_real_drawings_keeps_its_figures(shared_data: Path
     assert s.precision > everything.precision  # classification must pay for itself
 
 
+# What benchmarks/bench_real_drawings.py --walls auto printed with every other option at its default (the faces
+# map on these three; see docs/drawings.md). Losing more than 0.03 of either fails here.
+DEFAULTS = {
+    ("clinic", "L1"): (0.298, 0.880),
+    ("airport_terminal", "L1"): (0.456, 0.701),
+    ("hotel", "L1"): (0.414, 0.874),
+}
+
+
+@pytest.mark.parametrize(("building", "level"), sorted(DEFAULTS))
+def test_the_default_map_of_real_drawings_keeps_its_figures(shared_data: Path, building: str, level: str) -> None:
+    path = shared_data / "floorplans_rmf" / f"{building}.building.yaml"
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    tw = read_rmf_level(path, level)
+    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1)
+    assert res.report.figures["walls_chosen"] == "faces"
+    s = wall_scores(res.wall_points_xy, tw.segments)
+    precision, recall = DEFAULTS[(building, level)]
+    assert s.precision >= precision - 0.03 and s.recall >= recall - 0.03
+
+
 # ------------------------------------------------------------------------------------------- the traced building
 
 AUTO_848_PASSES = 0.91  # what benchmarks/bench_real_localization.py printed for floor 848 with the defaults
