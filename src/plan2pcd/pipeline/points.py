@@ -323,7 +323,7 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
             raised: list[tuple[InkClass, FloatArray, FloatArray]] = []  # faces: walls seen above furniture
             if mode is WallMode.FACES:
                 xy_parts, sections, raised, floor_xy, faces = _facing_inside(walls, recipe, xy_parts, sections,
-                                                                             cell_px, offset, levels, inside)
+                                                                             cell_px, offset, levels, inside, tall)
             wall_xy = np.concatenate([xy[:, :2] for _, xy in xy_parts + sections] + [xy for _, xy, _ in raised]
                                      or [np.empty((0, 2))])  # fmt: skip
             sections += [(cls, extrude(xy, lv)) for cls, xy, lv in raised]
@@ -540,7 +540,7 @@ def _classes_of_points(xy: FloatArray, walls: DrawingWalls, to_map: PixelToMap) 
 
 def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoints, sections: ClassPoints,
                    cell_px: float, offset: FloatArray, levels: FloatArray,
-                   inside: npt.NDArray[np.bool_] | None = None,
+                   inside: npt.NDArray[np.bool_] | None = None, tall: Mask | None = None,
                    ) -> tuple[ClassPoints, ClassPoints, list[tuple[InkClass, FloatArray, FloatArray]], FloatArray,
                               dict[str, Any]]:  # fmt: skip
     """``--walls faces``: the wall points a robot inside the building sees, and the floor it stands on.
@@ -566,11 +566,13 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
     tiers: list[tuple[npt.NDArray[np.bool_], float]] = []
     low = [(class_spans(cls, ext, ext.height_m)[-1][1], part) for cls, part in walls.parts if cls in LOW_CLASSES]
     if low and walls.vector is None:
-        for top in sorted({t for t, _ in low}):
-            mask = walls.wall_mask.copy()
-            for t, part in low:
-                if t <= top:
-                    mask[part > 0] = 0
+        tops = sorted({t for t, _ in low})
+        for top in tops:
+            # the last tier takes every low class away: the taller classes' ink, made already for the outline
+            if top == tops[-1] and tall is not None:
+                mask = tall
+            else:
+                mask = _ink_without(walls, [part for t, part in low if t <= top])
             tiers.append((_inside_of(mask, recipe, cell_px, cell_m), top))
     hidden = above = 0
 
@@ -610,12 +612,15 @@ def _facing_inside(walls: DrawingWalls, recipe: BuildRecipe, xy_parts: ClassPoin
 def _tall_mask(walls: DrawingWalls) -> Mask | None:
     """A drawing's ink in the map without its furniture and machines (None: it has none, or is geometry)."""
     low = [part for cls, part in walls.parts if cls in LOW_CLASSES]
-    if not low or walls.vector is not None:
-        return None
-    tall = walls.wall_mask.copy()
-    for part in low:
-        tall[part > 0] = 0
-    return tall
+    return _ink_without(walls, low) if low and walls.vector is None else None
+
+
+def _ink_without(walls: DrawingWalls, parts: list[Mask]) -> Mask:
+    """The drawing's ink in the map without the pixels of ``parts``."""
+    ink = walls.wall_mask.copy()
+    for part in parts:
+        ink[part > 0] = 0
+    return ink
 
 
 def _building_inside(walls: DrawingWalls, recipe: BuildRecipe, cell_px: float) -> npt.NDArray[np.bool_]:
