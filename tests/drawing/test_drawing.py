@@ -11,12 +11,12 @@ from plan2pcd.drawing.cleanup import (
     check_wall_fraction,
     clear_regions,
     outline,
-    parse_colour,
     remove_small_components,
     remove_thin_strokes,
     select_colour,
 )
 from plan2pcd.errors import DrawingError, ParameterError
+from plan2pcd.validation import parse_colour
 
 
 def _grey_with_wall() -> np.ndarray:

@@ -375,10 +375,10 @@ def build(
     ] = None,
 ) -> None:
     """Build a PCD map from a drawing (or rebuild one from its recipe)."""
-    from plan2pcd.drawing.cleanup import parse_colour
     from plan2pcd.drawing.colours import parse_classes
     from plan2pcd.pipeline.build import STEPS, build_map
     from plan2pcd.recipe.model import recipe_from
+    from plan2pcd.validation import parse_colour
 
     if bundle is not None and output is not None:
         raise ParameterError("expected -o FILE.pcd or --bundle DIR, got both: a bundle holds its own map")

@@ -16,7 +16,6 @@ from plan2pcd.drawing.scanned import flatten_light
 from plan2pcd.errors import DrawingError, OccupancyGridImageError, ParameterError
 from plan2pcd.modes import Binarization, WallMode
 from plan2pcd.recipe.model import Preprocess
-from plan2pcd.validation import parse_colour
 
 Mask = npt.NDArray[np.uint8]
 Rect = tuple[int, int, int, int]
@@ -27,7 +26,6 @@ __all__ = [
     "check_wall_fraction",
     "clear_regions",
     "outline",
-    "parse_colour",
     "remove_small_components",
     "remove_thin_strokes",
     "select_colour",

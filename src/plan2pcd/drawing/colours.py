@@ -14,10 +14,10 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.drawing.classify import InkClasses
-from plan2pcd.drawing.cleanup import parse_colour
 from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.modes import InkClass, MapClass
 from plan2pcd.recipe.model import hex_colour
+from plan2pcd.validation import parse_colour
 
 Labels = npt.NDArray[np.uint8]
 Mask = npt.NDArray[np.uint8]
