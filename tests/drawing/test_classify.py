@@ -182,6 +182,13 @@ def test_counts_and_masks_agree_with_the_labels_on_a_sheet_of_cut_cells() -> Non
     expected = np.isin(res.labels, [c.code for c in chosen]).astype(np.uint8)
     np.testing.assert_array_equal(res.mask(chosen), expected)
     assert not res.mask([InkClass.WINDOW]).any() and not res.mask([]).any()
+    # into an array of the caller's (the ink mask the classes came from): the same masks, in that array
+    reused = fine.copy()
+    assert res.mask(chosen, out=reused) is reused
+    np.testing.assert_array_equal(reused, expected)
+    assert res.mask([InkClass.WINDOW], out=reused) is reused and not reused.any()
+    with pytest.raises(ParameterError, match="uint8 array"):
+        res.mask(chosen, out=np.zeros((4, 4), np.uint8))
 
 
 def _poche_room() -> tuple[Mask, dict[str, Mask]]:

@@ -92,13 +92,19 @@ class InkClasses:
     paired_fill_px: int
     work_px: int
 
-    def mask(self, classes: Iterable[InkClass] = WALL_CLASSES) -> Mask:
-        """``(H, W)`` uint8 mask, 1 where a pixel is of one of ``classes``."""
+    def mask(self, classes: Iterable[InkClass] = WALL_CLASSES, out: Mask | None = None) -> Mask:
+        """``(H, W)`` uint8 mask, 1 where a pixel is of one of ``classes``; written into ``out`` when given (an
+        array of that shape the caller no longer needs, such as the ink mask the classes came from)."""
+        if out is not None and (out.shape != self.labels.shape or out.dtype != np.uint8):
+            raise ParameterError(f"mask out= expects a {self.labels.shape} uint8 array, got {out.shape} {out.dtype}")
         wanted = set(classes)
         codes = sorted({c.code for c in wanted})
         if not any(self.counts.get(c, 0) for c in wanted):  # none of them in the drawing (or no classes)
-            return np.zeros(self.labels.shape, dtype=np.uint8)  # calloc: pages untouched until read
-        out = np.empty_like(self.labels)
+            if out is None:
+                return np.zeros(self.labels.shape, dtype=np.uint8)  # calloc: pages untouched until read
+            out[...] = 0
+            return out
+        out = np.empty_like(self.labels) if out is None else out
         # Runs of consecutive codes (walls and columns are one): a range test per run, in vector instructions.
         starts = [c for c in codes if c - 1 not in codes]
         ends = [c for c in codes if c + 1 not in codes]

@@ -174,7 +174,8 @@ def image_walls(recipe: BuildRecipe, image: npt.NDArray[np.uint8], info: Drawing
     if pre.ink is InkMode.CLASSIFY or colours is not None:
         with step("classify"):
             classes = _ink_classes(mask, colours, scale.metres_per_pixel, recipe)
-            full = classes.mask([*WALL_CLASSES, *(c for c in pre.keep if c not in OWN_HEIGHT)])
+            # the walls and the kept classes into the ink mask's array: the classes hold all it said
+            full = classes.mask([*WALL_CLASSES, *(c for c in pre.keep if c not in OWN_HEIGHT)], out=mask)
             kept_px = cv2.countNonZero(full)
             found = ", ".join(f"{c.value} {n:,} px" for c, n in classes.counts.items()) or "none"
             if kept_px == 0:
@@ -193,12 +194,12 @@ def image_walls(recipe: BuildRecipe, image: npt.NDArray[np.uint8], info: Drawing
                     "occupancy grid's cells look like text and small shapes: build it from its map.yaml); keep a "
                     "class with --keep CLASS, or take every pixel of ink with --ink all"
                 )
-            parts = [(InkClass.WALL, full)] + [(c, classes.mask([c])) for c in OWN_HEIGHT if _in_map(c, recipe)]
-            parts = [(c, m) for c, m in parts if c is InkClass.WALL or cv2.countNonZero(m)]
+            parts = [(InkClass.WALL, full)] + [(c, classes.mask([c])) for c in OWN_HEIGHT
+                                                 if classes.counts.get(c, 0) and _in_map(c, recipe)]  # fmt: skip
             mask = full
             for _, m in parts[1:]:
                 mask = cv2.bitwise_or(mask, m)
-            wall_pixels = int(cv2.countNonZero(mask))
+            wall_pixels = int(cv2.countNonZero(mask)) if len(parts) > 1 else kept_px
     else:
         parts = [(InkClass.WALL, mask)]
     sheet = None
@@ -272,11 +273,6 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                                              _exact_model(walls, recipe))  # fmt: skip
         mode = WallMode.SURVEY if survey is not None else WallMode.FACES
     faced = mode in (WallMode.OUTLINE, WallMode.FACES)
-    surface = outline(mask) if faced else mask
-    # Furniture and machines stand lower than the walls: a wall's face behind a counter is a face above it, so
-    # the taller classes' faces are the outline of their own ink, the low classes' the outline of all of it.
-    tall = _tall_mask(walls) if faced else None
-    tall_surface = outline(tall) if tall is not None else None
     ext = recipe.extrusion
     class_points: dict[InkClass, int] = {}
     if mode is WallMode.SURVEY:
@@ -297,6 +293,12 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     else:
         levels = z_levels(ext.z_min_m, ext.height_m, ext.z_gap_m or gap)
         with step("sample"):
+            surface = outline(mask) if faced else mask
+            # Furniture and machines stand lower than the walls: a wall's face behind a counter is a face above
+            # it, so the taller classes' faces are the outline of their own ink, the low classes' the outline of
+            # all of it.
+            tall = _tall_mask(walls) if faced else None
+            tall_surface = outline(tall) if tall is not None else None
             offset = np.array([x0, y0], dtype=np.float64)
             xy_parts: list[tuple[InkClass, FloatArray]] = []
             cells = added_points = 0
