@@ -14,8 +14,10 @@ from plan2pcd.drawing.cleanup import (
     remove_small_components,
     remove_thin_strokes,
     select_colour,
+    wall_mask,
 )
 from plan2pcd.errors import DrawingError, ParameterError
+from plan2pcd.recipe.model import Preprocess
 from plan2pcd.validation import parse_colour
 
 
@@ -108,6 +110,21 @@ def test_small_components_and_thin_strokes_go() -> None:
     assert out[30:33, 30:33].sum() == 0 and out[45].sum() == 50 and out[5:15, 5:55].all()
     thin = remove_thin_strokes(mask, 3)
     assert thin[45].sum() == 0 and thin[5:15, 5:55].all() and thin[30:33, 30:33].all() and thin.sum() == 509
+
+
+def test_wall_mask_names_the_filter_that_removed_the_last_ink() -> None:
+    """The filters run in turn (--ignore, --min-thickness, --min-area); the one that leaves no ink is named with
+    the ink it was given, which is what the filters before it left."""
+    grey = np.full((60, 60), 255, dtype=np.uint8)
+    grey[5:15, 5:15] = 0  # a 10 x 10 pillar, 100 px
+    grey[45, 5:55] = 0  # a dimension line, 50 px
+    grey[30:40, 40:50] = 0  # another pillar, cleared by --ignore
+    kept = wall_mask(grey, Preprocess(min_thickness_px=3, ignore=[(40, 30, 50, 40)]))
+    assert kept.sum() == 100 and kept[5:15, 5:15].all()
+    with pytest.raises(DrawingError, match=r"--min-area 101 removed every wall pixel \(100 px of ink before it\)"):
+        wall_mask(grey, Preprocess(min_thickness_px=3, min_area_px=101, ignore=[(40, 30, 50, 40)]))
+    with pytest.raises(DrawingError, match=r"--min-thickness 11 removed every wall pixel \(250 px of ink"):
+        wall_mask(grey, Preprocess(min_thickness_px=11))
 
 
 def test_clear_regions_in_full_drawing_frame() -> None:

@@ -235,17 +235,24 @@ def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, 
         found = "ink"
     if extra_ink is not None:
         mask = np.asarray(mask | extra_ink, dtype=np.uint8)
-    steps: list[tuple[str, Callable[[Mask], Mask]]] = [
-        ("--ignore", lambda m: clear_regions(m, pre.ignore, offset)),
-        (f"--min-thickness {pre.min_thickness_px}", lambda m: remove_thin_strokes(m, pre.min_thickness_px)),
-        (f"--min-area {pre.min_area_px}", lambda m: remove_small_components(m, pre.min_area_px)),
-    ]
+    # the filters the recipe asks for (each a pass over the sheet), the ink counted once between two of them
+    steps: list[tuple[str, Callable[[Mask], Mask]]] = []
+    if pre.ignore:
+        steps.append(("--ignore", lambda m: clear_regions(m, pre.ignore, offset)))
+    if pre.min_thickness_px > 1:
+        steps.append(
+            (f"--min-thickness {pre.min_thickness_px}", lambda m: remove_thin_strokes(m, pre.min_thickness_px))
+        )
+    if pre.min_area_px > 1:
+        steps.append((f"--min-area {pre.min_area_px}", lambda m: remove_small_components(m, pre.min_area_px)))
+    before = int(cv2.countNonZero(mask)) if steps else 0
     for name, step in steps:
-        before = int(cv2.countNonZero(mask))
         mask = step(mask)
-        if before and not cv2.countNonZero(mask):
+        after = int(cv2.countNonZero(mask))
+        if before and not after:
             raise DrawingError(
                 f"{name} removed every wall pixel ({before:,} px of {found} before it): "
                 "expected some ink to remain; lower the value or drop the option"
             )
+        before = after
     return mask
