@@ -110,6 +110,10 @@ def test_small_components_and_thin_strokes_go() -> None:
     assert out[30:33, 30:33].sum() == 0 and out[45].sum() == 50 and out[5:15, 5:55].all()
     thin = remove_thin_strokes(mask, 3)
     assert thin[45].sum() == 0 and thin[5:15, 5:55].all() and thin[30:33, 30:33].all() and thin.sum() == 509
+    assert mask.sum() == 559  # the caller's mask as it was
+    own = mask.copy()
+    assert remove_thin_strokes(own, 3, in_place=True) is own  # the same opening, over the mask
+    np.testing.assert_array_equal(own, thin)
 
 
 def test_wall_mask_names_the_filter_that_removed_the_last_ink() -> None:

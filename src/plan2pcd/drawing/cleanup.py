@@ -7,6 +7,7 @@ Pure functions over numpy arrays: ``(H, W)`` uint8 grey images or ``(H, W, 3)`` 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from functools import partial
 
 import cv2
 import numpy as np
@@ -146,8 +147,10 @@ def remove_small_components(mask: Mask, min_area_px: int) -> Mask:
     return np.asarray(keep[labels], dtype=np.uint8)
 
 
-def remove_thin_strokes(mask: Mask, min_thickness_px: int) -> Mask:
-    """Morphological opening: ink thinner than ``min_thickness_px`` (dimension lines, hatching) goes."""
+def remove_thin_strokes(mask: Mask, min_thickness_px: int, *, in_place: bool = False) -> Mask:
+    """Morphological opening: ink thinner than ``min_thickness_px`` (dimension lines, hatching) goes.
+
+    ``in_place`` writes the opened ink over ``mask`` (for a caller that no longer needs it)."""
     if min_thickness_px <= 1:
         return mask
     k = min_thickness_px
@@ -157,8 +160,11 @@ def remove_thin_strokes(mask: Mask, min_thickness_px: int) -> Mask:
     a = (k - 1) // 2
     eroded = cv2.erode(mask, kernel, dst=page_backed(mask), anchor=(a, a), borderType=cv2.BORDER_REPLICATE)
     b = k - 1 - a
-    cv2.dilate(eroded, kernel, dst=eroded, anchor=(b, b), borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    return np.asarray(eroded, dtype=np.uint8)
+    # Into another array where the caller allows it: a filter of OpenCV's run on several threads copies its input
+    # first when it writes over it (on an A0 sheet the dilation took 0.11 to 0.15 s so, 0.04 s into another array).
+    cv2.dilate(eroded, kernel, dst=mask if in_place else eroded, anchor=(b, b), borderType=cv2.BORDER_CONSTANT,
+               borderValue=0)  # fmt: skip
+    return mask if in_place else np.asarray(eroded, dtype=np.uint8)
 
 
 def clear_regions(mask: Mask, regions: Sequence[Rect], offset: tuple[int, int] = (0, 0)) -> Mask:
@@ -235,14 +241,14 @@ def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, 
         found = "ink"
     if extra_ink is not None:
         mask = np.asarray(mask | extra_ink, dtype=np.uint8)
-    # the filters the recipe asks for (each a pass over the sheet), the ink counted once between two of them
+    # the filters the recipe asks for (each a pass over the sheet), the ink counted once between two of them; the
+    # mask is this function's own, so the opening writes over it
     steps: list[tuple[str, Callable[[Mask], Mask]]] = []
     if pre.ignore:
         steps.append(("--ignore", lambda m: clear_regions(m, pre.ignore, offset)))
     if pre.min_thickness_px > 1:
-        steps.append(
-            (f"--min-thickness {pre.min_thickness_px}", lambda m: remove_thin_strokes(m, pre.min_thickness_px))
-        )
+        opening = partial(remove_thin_strokes, min_thickness_px=pre.min_thickness_px, in_place=True)
+        steps.append((f"--min-thickness {pre.min_thickness_px}", opening))
     if pre.min_area_px > 1:
         steps.append((f"--min-area {pre.min_area_px}", lambda m: remove_small_components(m, pre.min_area_px)))
     before = int(cv2.countNonZero(mask)) if steps else 0
