@@ -7,15 +7,20 @@ Prints each figure beside a reference measured in the same run:
   paper's method; the default is ``auto``, which takes the faces map on this sheet), run alternately with the
   default build, with the classification step's own time;
 - the 2D voxel grid filter (``voxel_grid_2d`` on the wall mask) beside Open3D's ``voxel_down_sample`` (C++)
-  on the same wall pixels as 3D points.
+  on the same wall pixels as 3D points;
+- what large arrays cost in a fresh process: filling a new one the first time and again, and OpenCV's dilation
+  over its input beside into another array.
 
 Run: ``.venv/bin/python benchmarks/bench_build.py [--repeats 5]`` (needs the ``bench`` extra for Open3D).
+``--against CHECKOUT`` only compares the default and ``--ink classify`` builds with another revision's working tree
+(``git worktree add /tmp/before REV``), the two run alternately.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -81,14 +86,60 @@ print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "points": len(res.poi
                   "timings": res.report.timings_s}))
 """
 
+# What the build's large arrays cost on this machine, in a fresh process: filling a new array of the sheet's size
+# the first time and again (once the process has used that much memory), and OpenCV's dilation of the sheet's ink
+# over its input and into another array.
+MEMORY_CHILD = r"""
+import json, sys, time
+import cv2, numpy as np
+n = int(sys.argv[1])
+t0 = time.perf_counter(); a = np.ones(n, np.uint8); t1 = time.perf_counter()
+del a
+t2 = time.perf_counter(); b = np.ones(n, np.uint8); t3 = time.perf_counter()
+image = cv2.imread(sys.argv[2], cv2.IMREAD_GRAYSCALE)
+ink = np.empty_like(image); cv2.threshold(image, 127, 1, cv2.THRESH_BINARY_INV, dst=ink)
+kernel = np.ones((8, 8), np.uint8)
+eroded = np.empty_like(ink); other = np.empty_like(ink); other[:] = 0
+over, into = [], []
+for _ in range(3):
+    cv2.erode(ink, kernel, dst=eroded)
+    t = time.perf_counter(); cv2.dilate(eroded, kernel, dst=eroded); over.append(time.perf_counter() - t)
+    cv2.erode(ink, kernel, dst=eroded)
+    t = time.perf_counter(); cv2.dilate(eroded, kernel, dst=other); into.append(time.perf_counter() - t)
+print(json.dumps({"first_s": t1 - t0, "again_s": t3 - t2, "over_s": sorted(over)[1], "into_s": sorted(into)[1],
+                  "threads": cv2.getNumThreads()}))
+"""
+
 
 def median(xs: list[float]) -> float:
     return float(statistics.median(xs))
 
 
+def compare(child: Any, checkout: Path, repeats: int) -> None:
+    """The default and the --ink classify builds with this code and with a checkout's, run alternately (so that
+    both see the same load), each in a fresh process as above."""
+    src = (checkout / "src").resolve()
+    if not (src / "plan2pcd").is_dir():
+        raise SystemExit(f"--against: expected a checkout of plan2pcd (with src/plan2pcd), got {checkout}")
+    for ink in ("all", "classify"):
+        child(ink, src=src)  # untimed: numba compiles and caches the checkout's kernels if it has not yet
+        child(ink)
+        ours, theirs = [], []
+        for _ in range(repeats):
+            theirs.append(child(ink, src=src)["build_s"])
+            ours.append(child(ink)["build_s"])
+        print(f"build_map --ink {ink}: median {median(ours):.2f} s over {repeats} runs, beside {median(theirs):.2f} s "
+              f"with {checkout}'s code in the same run; ratio {median(ours) / median(theirs):.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument(
+        "--against", type=Path, default=None, metavar="CHECKOUT",
+        help="only compare: the default and --ink classify builds, alternately with this code and with the code of "
+             "CHECKOUT (another revision's working tree: its src/ first on the path)",
+    )  # fmt: skip
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         drawing = Path(tmp) / "a0_300dpi.png"
@@ -101,15 +152,23 @@ def main() -> None:
             cv2.imread(str(drawing), cv2.IMREAD_GRAYSCALE)
             decode.append(time.perf_counter() - t)
 
-        def child(ink: str, walls: str = "auto") -> dict[str, Any]:
+        def child(ink: str, walls: str = "auto", src: Path | None = None) -> dict[str, Any]:
+            env = dict(os.environ)
+            if src is not None:
+                env["PYTHONPATH"] = os.pathsep.join([str(src), *filter(None, [env.get("PYTHONPATH")])])
             out = subprocess.run(
                 [sys.executable, "-c", CHILD, str(drawing), str(Path(tmp) / "map.pcd"), str(MPP), str(GAP), ink,
                  walls],
                 capture_output=True,
                 text=True,
                 check=True,
+                env=env,
             )
             return dict(json.loads(out.stdout))
+
+        if args.against is not None:
+            compare(child, args.against, args.repeats)
+            return
 
         child("classify")  # untimed: numba compiles and caches its kernels if it has not yet
         runs, classified, faced = [], [], []
@@ -207,6 +266,17 @@ def main() -> None:
                 f"ratio plan2pcd/Open3D {median(ours) / median(theirs):.2f} (target <= 1.0)"
             )
         print(line)
+
+        out = subprocess.run([sys.executable, "-c", MEMORY_CHILD, str(WIDTH * HEIGHT), str(drawing)],
+                             capture_output=True, text=True, check=True)  # fmt: skip
+        mem = json.loads(out.stdout)
+        print(
+            f"a new {WIDTH * HEIGHT / 1e6:.0f} MB array, filled in a fresh process: the first time "
+            f"{mem['first_s']:.3f} s, again after it was freed {mem['again_s']:.3f} s; OpenCV's 8 x 8 dilation of the "
+            "sheet's ink "
+            f"({mem['threads']} threads): over its input {mem['over_s']:.3f} s, into another array "
+            f"{mem['into_s']:.3f} s (medians of 3)"
+        )
 
 
 if __name__ == "__main__":
