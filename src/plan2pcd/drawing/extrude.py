@@ -73,10 +73,17 @@ def interior_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDA
     return np.asarray(~outside & (occ == 0), dtype=np.bool_)
 
 
-def without_pockets(free: npt.NDArray[np.bool_], min_cells: float) -> npt.NDArray[np.bool_]:
-    """``free`` without its 4-connected parts of fewer than ``min_cells`` cells."""
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(free.astype(np.uint8), connectivity=4)
+def without_pockets(free: npt.NDArray[np.bool_], min_cells: float,
+                    min_width_cells: float = 0.0) -> npt.NDArray[np.bool_]:  # fmt: skip
+    """``free`` without its 4-connected parts of fewer than ``min_cells`` cells, or (with ``min_width_cells``)
+    nowhere wider than that: twice the distance from the part's deepest cell to the nearest cell not in it."""
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(free.astype(np.uint8), connectivity=4)
     keep = stats[:, cv2.CC_STAT_AREA] >= min_cells
+    if min_width_cells > 0 and count > 1:
+        width = 2.0 * cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, 5)
+        widest = np.zeros(count, dtype=np.float64)
+        np.maximum.at(widest, labels.ravel(), width.ravel())
+        keep &= widest > min_width_cells
     keep[0] = False
     return np.asarray(keep[labels], dtype=np.bool_)
 
@@ -86,17 +93,7 @@ def building_inside(occupied: npt.NDArray[np.uint8], close_cells: int, min_cells
     """The free space a robot inside the building moves in (cells, 1 = wall in ``occupied``): the interior of
     :func:`interior_cells`, without its parts smaller than ``min_cells`` or nowhere wider than
     ``min_width_cells`` (the gap between a wall's two lines, the inside of a symbol or a letter)."""
-    inside = interior_cells(occupied, close_cells)
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(inside.astype(np.uint8), connectivity=4)
-    if count <= 1:
-        return inside
-    # 2 x the distance to the nearest wall cell: the width of the free space at a cell
-    width = 2.0 * cv2.distanceTransform(inside.astype(np.uint8), cv2.DIST_L2, 5)
-    widest = np.zeros(count, dtype=np.float64)
-    np.maximum.at(widest, labels.ravel(), width.ravel())
-    keep = (stats[:, cv2.CC_STAT_AREA] >= min_cells) & (widest > min_width_cells)
-    keep[0] = False
-    return np.asarray(keep[labels], dtype=np.bool_)
+    return without_pockets(interior_cells(occupied, close_cells), min_cells, min_width_cells)
 
 
 def facing_inside(cells: npt.NDArray[np.int64], inside: npt.NDArray[np.bool_],
