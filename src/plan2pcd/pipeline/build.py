@@ -22,6 +22,7 @@ from plan2pcd.export.preview import build_preview_png
 from plan2pcd.geometry.calibration import PairResidual, PixelToMap, ScaleResult
 from plan2pcd.io.outputs import check_writable, write_files_atomic
 from plan2pcd.io.pcd import data_encoding, encode_pcd
+from plan2pcd.pipeline.heap import heap_for_builds
 from plan2pcd.pipeline.points import drawing_points
 from plan2pcd.pipeline.replay import apply_merges, apply_updates
 from plan2pcd.pipeline.walls import Progress, StepTimer
@@ -128,6 +129,9 @@ def build_map(
     written there (atomically; an existing file is kept unless ``force``) and its recipe beside it as
     ``<name>.yaml``; ``preview`` writes a PNG of what was taken as wall over the drawing. ``changed_options``
     names the options that changed a loaded recipe (the report records them).
+
+    With glibc, the build's large arrays come from the heap and are reused from step to step
+    (:mod:`plan2pcd.pipeline.heap`); memory the build freed goes back to the system when it ends.
     """
     if not isinstance(recipe, BuildRecipe):
         recipe = BuildRecipe.create(recipe, **options)
@@ -143,6 +147,12 @@ def build_map(
         raise ParameterError(f"{hit[0]} is the drawing itself and would be overwritten by the build "
                              "(a map's recipe is the map's name with .yaml): choose another output name")  # fmt: skip
     check_writable(targets, force)
+    with heap_for_builds():
+        return _built(recipe, out_path, preview_path, force, progress, changed_options)
+
+
+def _built(recipe: BuildRecipe, out_path: Path | None, preview_path: Path | None, force: bool,
+           progress: Progress | None, changed_options: Sequence[str]) -> BuildResult:  # fmt: skip
     step = StepTimer(progress)
     drawn = drawing_points(recipe, step)
     points = drawn.points
