@@ -157,3 +157,26 @@ def test_the_image_alone_is_refused_naming_its_yaml(tmp_path: Path) -> None:
     with pytest.raises(OccupancyGridImageError, match=r"or give --threshold 100 \(pixels darker than 100 are "
                                                       r"walls\)$"):  # fmt: skip
         build_map(tmp_path / "map.pgm", metres_per_pixel=RES, gap_m=0.2, walls="fill")
+
+
+def test_survey_walls_at_the_occupied_cells_centres(tmp_path: Path) -> None:
+    """A beam ends in an occupied cell: the surface lies at the cells' centres on average, where the faces map
+    puts its points too, and the survey's hits on the model's faces move there (half a cell into the wall);
+    the same grid read as a drawing keeps its hits on the ink's edge."""
+    pytest.importorskip("open3d")
+    img = np.full((60, 80), 205, dtype=np.uint8)
+    img[5:55, 5:75] = 0
+    img[6:54, 6:74] = 254  # a 6.8 x 4.8 m room inside walls one cell thick
+    res = build_map(_write(tmp_path, img), gap_m=0.2, height_m=2.0, walls="survey")
+    pts = res.points[res.points[:, 2] > 0.3]
+    west = pts[(pts[:, 0] < ORIGIN[0] + 1.0) & (np.abs(pts[:, 1] - (ORIGIN[1] + 3.0)) < 1.5)]
+    north = pts[(pts[:, 1] > ORIGIN[1] + 5.0) & (np.abs(pts[:, 0] - (ORIGIN[0] + 4.0)) < 2.5)]
+    assert len(west) > 20 and len(north) > 20
+    np.testing.assert_allclose(west[:, 0], ORIGIN[0] + RES * 5.5, atol=1e-5)  # the centre of column 5
+    np.testing.assert_allclose(north[:, 1], ORIGIN[1] + RES * (60 - 1 - 5 + 0.5), atol=1e-5)  # of row 5
+    cv2.imwrite(str(tmp_path / "room.png"), img)
+    drawn = build_map(tmp_path / "room.png", metres_per_pixel=RES, origin_px=(-ORIGIN[0] / RES, 60 + ORIGIN[1] / RES),
+                      threshold=100, gap_m=0.2, height_m=2.0, walls="survey").points  # fmt: skip
+    drawn = drawn[drawn[:, 2] > 0.3]
+    west = drawn[(drawn[:, 0] < ORIGIN[0] + 1.0) & (np.abs(drawn[:, 1] - (ORIGIN[1] + 3.0)) < 1.5)]
+    np.testing.assert_allclose(west[:, 0], ORIGIN[0] + RES * 6.0, atol=1e-5)  # the ink's inner edge

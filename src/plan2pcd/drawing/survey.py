@@ -231,17 +231,42 @@ class SurveyResult:
     figures: dict[str, Any]
 
 
+def _into_cells(hits: FloatArray, occ: FloatArray, cell: float, to_map: PixelToMap, origin: FloatArray,
+                z_floor: float) -> FloatArray:  # fmt: skip
+    """``hits`` with those on the vertical faces of the model's cells (``cell`` pixels; ``occ`` the grid, rows and
+    columns of cells) moved half a pixel across the face, into the occupied cell. Hits on the floor, on tops of
+    boxes and off every face stay."""
+    out = hits.copy()
+    walls = np.flatnonzero(hits[:, 2] > z_floor + 1e-6)
+    uv = to_map.inverse(hits[walls, :2]) - origin  # pixels of the mask
+    g = uv / cell
+    for axis in (0, 1):  # faces across u (between columns of cells), then across v (between rows)
+        grid = occ if axis == 0 else occ.T  # grid[the other coordinate's cell, this axis's cell]
+        boundary = np.round(g[:, axis]).astype(np.int64)
+        on_face = np.abs(g[:, axis] - boundary) * cell < 0.01
+        other = np.clip(np.floor(g[:, 1 - axis]).astype(np.int64), 0, grid.shape[0] - 1)
+        n = grid.shape[1]
+        after, before = ((k >= 0) & (k < n) & (grid[other, np.clip(k, 0, n - 1)] > 0) for k in (boundary, boundary - 1))
+        uv[:, axis] += np.where(on_face & after & ~before, 0.5, np.where(on_face & before & ~after, -0.5, 0.0))
+    out[walls, :2] = to_map.apply(uv + origin)
+    return out
+
+
 def survey_points(
     mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe,
     parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]] = (), triangles: Triangles | None = None,
-    max_poses: int | None = None,
+    max_poses: int | None = None, cell_centred: bool = False,
 ) -> SurveyResult:
     """The survey map's points and what was measured making them (``parts``: ink of other classes and their
     height ranges, as :func:`wall_model` takes them; ``triangles``: the walls' exact faces in map metres, cast
     against instead of the ink's extruded cells, as a drawing of geometry has them). A survey that saw less than
     the recipe's ``survey_min_coverage`` of the walls stops with a :class:`DrawingError` unless
     ``survey_accept_partial``; one that would cast from more than ``max_poses`` poses, with
-    :class:`SurveyNotTried` before any ray."""
+    :class:`SurveyNotTried` before any ray.
+
+    ``cell_centred``: the mask is an occupancy grid, whose cell is occupied where a beam ended in it, so that the
+    surface lies at the cells' centres on average rather than at their edges (as ink drawn to a wall's faces
+    does): the hits on the model's faces are moved half a pixel into their cells."""
     s, e = recipe.sampling, recipe.extrusion
     layers, occ, cell_px = model_grid(mask, to_map, e.z_min_m, e.height_m, parts)
     cell = float(cell_px)
@@ -307,5 +332,8 @@ def survey_points(
         figures["survey_partial_accepted"] = True
     # filtered only once the survey is known to be used: the filter is the longest step, and a refusal (as
     # --walls auto meets on most open drawings) need not wait for it
-    out = voxel_filter(np.concatenate(kept) if kept else np.empty((0, 3)), s.gap_m)
+    hits = np.concatenate(kept) if kept else np.empty((0, 3))
+    if cell_centred:
+        hits = _into_cells(hits, occ, cell, to_map, origin, e.z_min_m)
+    out = voxel_filter(hits, s.gap_m)
     return SurveyResult(out, xy, coverage, plan.room_count, missed, figures)

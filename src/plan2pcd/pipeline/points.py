@@ -109,14 +109,15 @@ def sheet_figures(mask: npt.NDArray[np.uint8], offset: tuple[int, int]) -> dict[
 
 
 def _try_survey(mask: npt.NDArray[np.uint8], to_map: PixelToMap, offset: tuple[int, int], recipe: BuildRecipe,
-                parts: list[tuple[Mask, Spans]],
-                model: Triangles | None = None) -> tuple[SurveyResult | None, str]:  # fmt: skip
+                parts: list[tuple[Mask, Spans]], model: Triangles | None = None,
+                cell_centred: bool = False) -> tuple[SurveyResult | None, str]:  # fmt: skip
     """``--walls auto``: the survey if the drawing has free space to survey from at most ``AUTO_MAX_POSES`` poses
     and the survey sees at least ``survey_min_coverage`` of its walls (never a partial survey), else None; and
     why, in words."""
     strict = revised(recipe, sampling={"survey_accept_partial": False})
     try:
-        survey = survey_points(mask, to_map, offset, strict, parts, model, max_poses=AUTO_MAX_POSES)
+        survey = survey_points(mask, to_map, offset, strict, parts, model, max_poses=AUTO_MAX_POSES,
+                               cell_centred=cell_centred)  # fmt: skip
     except SurveyNotTried as exc:
         return None, f"the survey was not tried: {exc} (--walls survey builds it)"
     except DrawingError as exc:
@@ -269,8 +270,8 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
                                         "build in seconds (--walls survey builds it)")  # fmt: skip
             else:
                 survey, reason = _try_survey(_survey_mask(walls, recipe), to_map, (x0, y0), recipe,
-                                             _survey_parts(walls, recipe.extrusion),
-                                             _exact_model(walls, recipe))  # fmt: skip
+                                             _survey_parts(walls, recipe.extrusion), _exact_model(walls, recipe),
+                                             cell_centred=walls.free_mask is not None)  # fmt: skip
         mode = WallMode.SURVEY if survey is not None else WallMode.FACES
     faced = mode in (WallMode.OUTLINE, WallMode.FACES)
     ext = recipe.extrusion
@@ -278,9 +279,10 @@ def drawing_points(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawin
     if mode is WallMode.SURVEY:
 
         with step("sample"):
+            # an occupancy map's surface lies at its occupied cells' centres (a beam ended in the cell)
             survey = survey if survey is not None else survey_points(
                 _survey_mask(walls, recipe), to_map, (x0, y0), recipe, _survey_parts(walls, ext),
-                _exact_model(walls, recipe))
+                _exact_model(walls, recipe), cell_centred=walls.free_mask is not None)
             figures = survey.figures
             survey_poses_xy = survey.poses_xy
             points = jitter(survey.points, recipe.sampling.jitter_m, recipe.sampling.seed)
