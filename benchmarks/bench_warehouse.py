@@ -11,10 +11,13 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
    origin pixel placed so that the map frame is the world frame, the yaml's threshold, ``--ink all``: every
    occupied cell is an obstacle), for ``--walls fill``, ``outline --floor``, ``faces``, ``survey`` and ``auto``,
    every other option at its default.
+   The same maps are built from ``map.yaml`` itself, as ``plan2pcd build map.yaml`` does (an occupancy input:
+   its occupied cells are the walls, its known free cells the floor and the inside).
    With ``--aligned`` the same maps are built again with the measured offset taken out of the origin (and the
-   rotation into ``rotate_deg``) and their floor at the world's floor (``z_min``: the area-weighted median height
-   of the world's upward faces below 0.5 m), to tell the map's placement from the map's content. ``--height``
-   gives the walls' height above the floor (a site knows its own; the warehouse's walls are 9 m).
+   rotation into ``rotate_deg``; a yaml's origin has no rotation here, so the yaml's maps are moved only) and
+   their floor at the world's floor (``z_min``: the area-weighted median height of the world's upward faces below
+   0.5 m), to tell the map's placement from the map's content. ``--height`` gives the walls' height above the
+   floor (a site knows its own; the warehouse's walls are 9 m).
 4. VLP-16 scans are simulated along a drive through the aisles (two loops, 0.6 m/s, rounded corners),
    and every scan is localized on each map with plan2pcd's NDT (Autoware's defaults), the first guess the first
    true pose, then constant velocity. Printed per map: the pose error (3D and horizontal) median and 95th
@@ -254,34 +257,54 @@ def main() -> None:
         placed["measured alignment"] = (ox - d[0] / res, oy + d[1] / res, deg + fit["rotation_deg"], floor_z)
     cfg = NdtConfig()
     prepared = [prepare_scan(s.astype(np.float64), cfg) for s in sim.scans]
-    rows = [("LiDAR map (reference)", "-", evaluate("lidar", lidar_map(sim, 0.2), prepared, sim, cfg))]
+    rows = [("LiDAR map (reference)", "-", "-", evaluate("lidar", lidar_map(sim, 0.2), prepared, sim, cfg))]
+    yaml_path = data / "maps" / "005" / "map.yaml"
     with tempfile.TemporaryDirectory() as tmp:
         for where, (ox, oy, deg, z0) in placed.items():
             wall_m = Extrusion.model_fields["height_m"].default if args.height is None else args.height
             heights = {"z_min_m": z0, "height_m": z0 + wall_m}
-            for label, opts in modes:
-                t = time.perf_counter()
-                try:
-                    # every occupied cell an obstacle (--ink all): a SLAM map's cells are not a drawing's ink
-                    built = build_map(image, Path(tmp) / "map.pcd", force=True, metres_per_pixel=res,
-                                      origin_px=(ox, oy), rotate_deg=deg, threshold=threshold, ink="all", **heights,
-                                      **opts)  # fmt: skip
-                except Exception as exc:  # a refused build is a result too
-                    print(f"{label} ({where}): build refused: {exc}")
-                    continue
-                build_s = time.perf_counter() - t
-                row = evaluate(label, built.points, prepared, sim, cfg)
-                row["build_s"] = build_s
-                rows.append((label, where, row))
+            # the yaml as placed, or a copy of it whose origin takes the measured offset out (the image named by
+            # its absolute path)
+            source = yaml_path if where == "yaml origin" else moved_yaml(yaml_path, fit, Path(tmp) / "moved.yaml")
+            inputs = [
+                # every occupied cell an obstacle (--ink all): a SLAM map's cells are not a drawing's ink
+                ("image", image, {"metres_per_pixel": res, "origin_px": (ox, oy), "rotate_deg": deg,
+                                  "threshold": threshold, "ink": "all"}),
+                ("map.yaml", source, {}),
+            ]  # fmt: skip
+            for read, drawing, read_opts in inputs:
+                for label, opts in modes:
+                    t = time.perf_counter()
+                    try:
+                        built = build_map(drawing, Path(tmp) / "map.pcd", force=True, **read_opts, **heights,
+                                          **opts)  # fmt: skip
+                    except Exception as exc:  # a refused build is a result too
+                        print(f"{label} ({read}, {where}): build refused: {exc}")
+                        continue
+                    build_s = time.perf_counter() - t
+                    row = evaluate(label, built.points, prepared, sim, cfg)
+                    row["build_s"] = build_s
+                    rows.append((label, read, where, row))
     print()
-    print("| map | placed by | points | error median / p95 (m) | horizontal median / p95 (m) | heading median (deg) "
-          "| TP mean | frames > 0.5 m off (first at) | failures |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for label, where, r in rows:
+    print("| map | read from | placed by | points | error median / p95 (m) | horizontal median / p95 (m) | heading "
+          "median (deg) | TP mean | frames > 0.5 m off (first at) | failures |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for label, read, where, r in rows:
         lost = f"{r['far']} ({r['lost_s']:.0f} s)" if r["lost_s"] is not None else "0"
-        print(f"| {label} | {where} | {r['points']:,} | {r['error_m_median']:.3f} / {r['error_m_p95']:.3f} "
+        print(f"| {label} | {read} | {where} | {r['points']:,} | {r['error_m_median']:.3f} / {r['error_m_p95']:.3f} "
               f"| {r['error_xy_m_median']:.3f} / {r['error_xy_m_p95']:.3f} | {r['error_deg_median']:.2f} "
               f"| {r['tp_mean']:.2f} | {lost} | {r['failures']} / {r['frames']} |")  # fmt: skip
+
+
+def moved_yaml(path: Path, fit: dict[str, float], out: Path) -> Path:
+    """A copy of a map_server yaml whose origin is moved by the measured offset (the rotation left out: the
+    origin's yaw is not applied to a map), naming its image by the absolute path."""
+    doc = yaml.safe_load(path.read_text())
+    ox, oy = float(doc["origin"][0]), float(doc["origin"][1])
+    doc["origin"] = [ox + fit["dx_m"], oy + fit["dy_m"], 0.0]
+    doc["image"] = str((path.parent / doc["image"]).resolve())
+    out.write_text(yaml.safe_dump(doc))
+    return out
 
 
 if __name__ == "__main__":

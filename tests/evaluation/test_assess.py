@@ -160,3 +160,46 @@ def test_a_scene_alone_gives_the_floor(tmp_path: Path) -> None:
         assess_map(lidar_map(run, 0.1), None, open_plan, cfg)
     with pytest.raises(ParameterError, match="got neither"):
         assess_map(lidar_map(run, 0.1), None, None, cfg)
+
+
+def test_an_occupancy_maps_building_has_its_surfaces_at_the_cells_centres(tmp_path: Path) -> None:
+    """With no scene, an occupancy map's building is its cells extruded, and the simulated scans' hits lie at the
+    occupied cells' centres, where its survey map has its walls: the survey map of a room localizes there."""
+    import cv2
+    import yaml
+
+    from plan2pcd.evaluation.assess import drawing_floor
+    from plan2pcd.simulation.lidar import VLP16
+    from plan2pcd.simulation.raycast import Raycaster
+    from plan2pcd.validation import revised
+
+    pytest.importorskip("open3d")
+    res_m, origin = 0.1, (1.5, -2.0)
+    img = np.full((60, 80), 205, dtype=np.uint8)
+    img[5:55, 5:75] = 0
+    img[6:54, 6:74] = 254  # a 6.8 x 4.8 m room inside walls one cell thick
+    cv2.imwrite(str(tmp_path / "room.pgm"), img)
+    (tmp_path / "room.yaml").write_text(yaml.safe_dump({"image": "room.pgm", "resolution": res_m, "negate": 0,
+                                                        "origin": [origin[0], origin[1], 0.0], "occupied_thresh": 0.65,
+                                                        "free_thresh": 0.196}))  # fmt: skip
+    built = build_map(tmp_path / "room.yaml", gap_m=0.2, walls="survey")
+    _, model, _, surface = drawing_floor(built.recipe, 2.0, 0.5)
+    assert surface is not None
+    truth = np.eye(4)
+    truth[:3, 3] = (origin[0] + 4.0, origin[1] + 3.0, VLP16.mount_height_m)
+    rc = Raycaster(model, revised(VLP16, range_noise_m=0.0))
+    for moved, x in ((None, origin[0] + 0.6), (surface.move, origin[0] + 0.55)):  # the boxes' face, column 5's centre
+        scan = rc.scan(truth, np.random.default_rng(0), moved=moved) + truth[:3, 3]
+        west = (scan[:, 0] < origin[0] + 1.0) & (scan[:, 2] > 0.2) & (np.abs(scan[:, 1] - truth[1, 3]) < 1.0)
+        assert west.sum() > 20
+        np.testing.assert_allclose(scan[west, 0], x, atol=1e-4)
+    noisy = Raycaster(model, VLP16).scan(truth, np.random.default_rng(0), moved=surface.move) + truth[:3, 3]
+    west = (noisy[:, 0] < origin[0] + 1.0) & (noisy[:, 2] > 0.2) & (np.abs(noisy[:, 1] - truth[1, 3]) < 1.0)
+    assert abs(float(np.median(noisy[west, 0])) - (origin[0] + 0.55)) < 0.01  # the range noise added after
+    # 1 m voxels: 2 m ones are coarse in a room this small
+    cfg = AssessConfig(spacing_m=2.0, headings=2, trials=2, resolution_m=1.0, leaf_m=0.5)
+    a = assess_map(built.points, built.recipe, config=cfg)
+    assert sum(c.passes for c in a.cells) >= 0.85 * sum(c.starts for c in a.cells) and a.figures["places"] >= 4
+    cv2.imwrite(str(tmp_path / "room.png"), img)
+    drawn = build_map(tmp_path / "room.png", metres_per_pixel=res_m, threshold=100, gap_m=0.2, walls="survey")
+    assert drawing_floor(drawn.recipe, 2.0, 0.5)[3] is None  # a drawing's ink reaches to its walls' faces

@@ -231,6 +231,24 @@ class SurveyResult:
     figures: dict[str, Any]
 
 
+@dataclass(frozen=True)
+class CellCentres:
+    """Where an occupancy grid's surfaces lie: at its occupied cells' centres on average (a cell is occupied where a
+    beam ended in it), half a pixel behind the faces of the cells' extruded boxes that rays are cast at. ``grid``
+    is the model's grid (rows and columns of cells of ``cell`` pixels, from the drawing's pixel ``offset``)."""
+
+    grid: FloatArray
+    cell: float
+    to_map: PixelToMap
+    offset: tuple[int, int]
+    z_floor_m: float
+
+    def move(self, hits: FloatArray) -> FloatArray:
+        """Map points: those hit on the boxes' vertical faces moved half a pixel into their cells."""
+        origin = np.asarray(self.offset, dtype=np.float64)
+        return _into_cells(hits, self.grid, self.cell, self.to_map, origin, self.z_floor_m)
+
+
 def _into_cells(hits: FloatArray, occ: FloatArray, cell: float, to_map: PixelToMap, origin: FloatArray,
                 z_floor: float) -> FloatArray:  # fmt: skip
     """``hits`` with those on the vertical faces of the model's cells (``cell`` pixels; ``occ`` the grid, rows and
@@ -334,6 +352,6 @@ def survey_points(
     # --walls auto meets on most open drawings) need not wait for it
     hits = np.concatenate(kept) if kept else np.empty((0, 3))
     if cell_centred:
-        hits = _into_cells(hits, occ, cell, to_map, origin, e.z_min_m)
+        hits = CellCentres(occ, cell, to_map, offset, e.z_min_m).move(hits)
     out = voxel_filter(hits, s.gap_m)
     return SurveyResult(out, xy, coverage, plan.room_count, missed, figures)

@@ -45,6 +45,7 @@ from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy, pose_error
 
 if TYPE_CHECKING:
+    from plan2pcd.drawing.survey import CellCentres
     from plan2pcd.recipe.model import BuildRecipe
     from plan2pcd.simulation.scene import Scene
 
@@ -224,14 +225,16 @@ class Assessment:
 def floor_places(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> tuple[FloatArray, Model]:
     """The grid of places over the drawing's free space (as the survey finds it), and the drawing's extruded
     walls as triangles (the building when no scene is given)."""
-    xy, model, _ = drawing_floor(recipe, spacing_m, clearance_m)
+    xy, model, _, _ = drawing_floor(recipe, spacing_m, clearance_m)
     return xy, model
 
 
-def drawing_floor(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> tuple[FloatArray, Model, Floor]:
-    """:func:`floor_places`, and the drawing's walls as the heat map's background."""
+def drawing_floor(recipe: BuildRecipe, spacing_m: float,
+                  clearance_m: float) -> tuple[FloatArray, Model, Floor, CellCentres | None]:  # fmt: skip
+    """:func:`floor_places`, the drawing's walls as the heat map's background, and where the model's surfaces lie
+    when not on its faces (an occupancy map's, at its cells' centres: the simulated scans' hits move there)."""
     from plan2pcd.drawing.survey import survey_poses
-    from plan2pcd.pipeline.points import building_model, drawing_walls
+    from plan2pcd.pipeline.points import building_model, building_surface, drawing_walls
 
     probe = drawing_walls(recipe)
     offset = (probe.crop_px[0], probe.crop_px[1])
@@ -241,7 +244,8 @@ def drawing_floor(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> 
     if len(xy) == 0:
         raise ParameterError("no free space inside the building to assess: expected a drawing whose walls enclose "
                              "rooms (give --survey-seed X,Y in the recipe for open drawings)")  # fmt: skip
-    return np.asarray(xy, dtype=np.float64), (v, f), Floor(probe.wall_mask, probe.pixel_to_map, offset)
+    floor = Floor(probe.wall_mask, probe.pixel_to_map, offset)
+    return np.asarray(xy, dtype=np.float64), (v, f), floor, building_surface(probe, recipe, occ, cell)
 
 
 def scene_floor(scene: Scene, spacing_m: float, clearance_m: float, close_m: float = 6.0) -> tuple[FloatArray, Floor]:
@@ -278,11 +282,12 @@ def scene_floor(scene: Scene, spacing_m: float, clearance_m: float, close_m: flo
 
 
 def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, config: AssessConfig,
-                 indices: Sequence[int], threads: int = 0,
-                 progress: Callable[[int], None] | None = None) -> list[Cell]:  # fmt: skip
+                 indices: Sequence[int], threads: int = 0, progress: Callable[[int], None] | None = None,
+                 surface: CellCentres | None = None) -> list[Cell]:  # fmt: skip
     """The cells ``indices`` of the places ``xy``: their scans simulated in ``model``, aligned to the map (NDT's
     score on ``threads`` threads, 0: all cores; the result does not depend on it). ``progress`` is called with
-    the number of cells done after each."""
+    the number of cells done after each. ``surface``: where the model's surfaces lie when not on its faces (the
+    scans' hits are moved there)."""
     from plan2pcd.localization.config import AutowareRules, NdtConfig
     from plan2pcd.localization.matcher import NdtMatcher
     from plan2pcd.modes import CovarianceEstimation
@@ -310,7 +315,7 @@ def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, c
         for h in range(config.headings):
             yaw = 2 * math.pi * h / config.headings + rng.uniform(0, 2 * math.pi / config.headings)
             truth = matrix_from_xyzrpy(x, y, VLP16.mount_height_m, 0, 0, yaw)
-            scan = rc.scan(truth, rng)
+            scan = rc.scan(truth, rng, moved=None if surface is None else surface.move)
             npts.append(len(scan))
             if first_scan is None:
                 first_scan, first_truth = scan, truth
@@ -402,9 +407,11 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe | None, scene: Sce
         from plan2pcd.localization.judge import check_threshold
 
         check_threshold(NdtConfig.create(judge="autoware", resolution_m=cfg.resolution_m), AutowareRules())
+    surface = None
     if recipe is not None:
-        xy, drawn, floor = drawing_floor(recipe, cfg.spacing_m, cfg.clearance_m)
+        xy, drawn, floor, surface = drawing_floor(recipe, cfg.spacing_m, cfg.clearance_m)
         model: Model | Scene = scene if scene is not None else drawn
+        surface = None if scene is not None else surface  # a scene's surfaces are its faces
         _check_overlap(pts, xy, drawn[0])
         if scene is not None:
             _check_scene(scene, xy)
@@ -417,10 +424,10 @@ def assess_map(map_points: npt.ArrayLike, recipe: BuildRecipe | None, scene: Sce
         raise ParameterError("expected the map's recipe (--drawing) or the building's scene (--scene), got neither")
     idx = list(range(len(xy)))
     if scheduler is None:
-        cells = assess_cells(pts, model, xy, cfg, idx, 0,
-                             None if progress is None else (lambda done: progress(done, len(idx))))  # fmt: skip
+        step = None if progress is None else (lambda done: progress(done, len(idx)))
+        cells = assess_cells(pts, model, xy, cfg, idx, 0, step, surface)
     else:
-        cells = _distributed(pts, model, xy, cfg, idx, scheduler, chunks, progress)
+        cells = _distributed(pts, model, xy, cfg, idx, scheduler, chunks, progress, surface)
     truth = "the scene" if scene is not None else "the drawing's extruded walls"
     walls = recipe.sampling.walls.value if recipe is not None else ""
     return Assessment(cells, cfg, judge=cfg.judge, walls=walls, floor=floor,
@@ -490,8 +497,8 @@ def dask_client(scheduler: str) -> Iterator[Any]:
 
 
 def _distributed(pts: FloatArray, model: Model | Scene, xy: FloatArray, cfg: AssessConfig, idx: list[int],
-                 scheduler: str, chunks: int | None,
-                 progress: Callable[[int, int], None] | None = None) -> list[Cell]:  # fmt: skip
+                 scheduler: str, chunks: int | None, progress: Callable[[int, int], None] | None = None,
+                 surface: CellCentres | None = None) -> list[Cell]:  # fmt: skip
     """The cells computed by Dask workers, in chunks of places; results in the order of the places."""
     from distributed import as_completed
 
@@ -500,7 +507,7 @@ def _distributed(pts: FloatArray, model: Model | Scene, xy: FloatArray, cfg: Ass
         parts = [idx[k::n] for k in range(n) if idx[k::n]]
         shared = client.scatter([pts, model, xy, cfg], broadcast=True)
         # One thread per task: the workers are the parallelism.
-        futures = [client.submit(assess_cells, *shared, part, 1, pure=False) for part in parts]
+        futures = [client.submit(assess_cells, *shared, part, 1, None, surface, pure=False) for part in parts]
         part_of = {f.key: part for f, part in zip(futures, parts, strict=True)}
         by_index: dict[int, Cell] = {}
         for fut in as_completed(futures):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -33,9 +33,13 @@ class Raycaster:
         self._d32 = self.directions.astype(np.float32)
 
     def scans(
-        self, T_map_sensors: Sequence[FloatArray], rng: np.random.Generator, batch: int = 16
+        self, T_map_sensors: Sequence[FloatArray], rng: np.random.Generator, batch: int = 16,
+        moved: Callable[[FloatArray], FloatArray] | None = None,
     ) -> Iterator[tuple[npt.NDArray[np.float32], npt.NDArray[np.uint16]]]:
-        """For each ``T_map_sensor``, the scan's points in the sensor frame (float32) and their rings."""
+        """For each ``T_map_sensor``, the scan's points in the sensor frame (float32) and their rings.
+
+        ``moved`` takes the hits (map frame, before the range noise) to where the surfaces they stand for lie (an
+        occupancy map's, behind the faces of its cells' boxes); the noise is then added along each ray."""  # fmt: skip
         d = self._d32
         n = len(d)
         lo, hi = np.float32(self.lidar.min_range_m), np.float32(self.lidar.max_range_m)
@@ -60,9 +64,16 @@ class Raycaster:
                 for k in range(len(hit)):
                     r = hit[k]
                     idx = np.flatnonzero((r >= lo) & (r <= hi))  # misses are inf
-                    rr = r[idx] + rng.standard_normal(len(idx), dtype=np.float32) * sigma
-                    yield d[idx] * rr[:, None], self.rings[idx]
+                    noise = rng.standard_normal(len(idx), dtype=np.float32) * sigma
+                    if moved is None:
+                        yield d[idx] * (r[idx] + noise)[:, None], self.rings[idx]
+                        continue
+                    T = chunks[i][k]
+                    rot, at = T[:3, :3], T[:3, 3]
+                    surface = (moved((d[idx] * r[idx, None]).astype(np.float64) @ rot.T + at) - at) @ rot
+                    yield (surface + d[idx] * noise[:, None]).astype(np.float32), self.rings[idx]
 
-    def scan(self, T_map_sensor: FloatArray, rng: np.random.Generator) -> FloatArray:
-        """One scan's points in the sensor frame (float64)."""
-        return np.asarray(next(self.scans([T_map_sensor], rng))[0], dtype=np.float64)
+    def scan(self, T_map_sensor: FloatArray, rng: np.random.Generator,
+             moved: Callable[[FloatArray], FloatArray] | None = None) -> FloatArray:  # fmt: skip
+        """One scan's points in the sensor frame (float64); ``moved`` as :meth:`scans` takes it."""
+        return np.asarray(next(self.scans([T_map_sensor], rng, moved=moved))[0], dtype=np.float64)
