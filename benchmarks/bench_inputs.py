@@ -2,9 +2,9 @@
 
 For each real file in ``../shared/data`` (a case is skipped when its file is absent), ``plan2pcd.build_map`` at
 gap 0.2 m with ``--walls fill`` (the paper's method), every other option at its default unless the case names
-it, median wall time of ``--repeats`` runs in
-this process (after one warm-up run of the bundled factory), beside the reference measured in the same run: the
-bundled sample factory drawing (a 2000 x 1250 px PNG) built the same way. Printed per case: what the file holds,
+it, median wall time of ``--repeats`` runs in this process (after one warm-up run of the bundled factory), beside
+the reference measured in the same run: the bundled sample factory drawing (a 2000 x 1250 px PNG) built the same
+way. Printed per case: what the file holds,
 the classes found, the points written, the build time and its ratio to the reference.
 
 - DXF: ``dxf_cslibs/sand_cleanedup.dxf`` (a university building in metres, layers ``walls``, ``windows``,
