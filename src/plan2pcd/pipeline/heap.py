@@ -31,9 +31,9 @@ _active = 0
 def _libc() -> Any | None:
     """The process's C library when it is glibc (with ``mallopt`` and ``malloc_trim``), else None."""
     try:
-        libc = ctypes.CDLL(None)
+        libc = ctypes.CDLL(None)  # the symbols of the running process (TypeError where there are none to load)
         gnu = libc.gnu_get_libc_version
-    except (OSError, AttributeError):
+    except (OSError, AttributeError, TypeError):
         return None
     gnu.restype = ctypes.c_char_p
     return libc if hasattr(libc, "mallopt") and hasattr(libc, "malloc_trim") and gnu() else None
