@@ -8,6 +8,8 @@ more than the work that fills it (``benchmarks/bench_build.py`` prints both). Wh
 active the threshold is raised, so that such arrays come from the heap and what one step frees the next one
 reuses; when the last build ends the settings are those glibc itself reaches after freeing large arrays
 (threshold 32 MB, trim threshold 64 MB) and the heap's free memory goes back to the kernel (``malloc_trim``).
+Arrays a build returns (its points, its wall mask) stay on the heap: when they are freed, glibc keeps their
+memory for the process's next allocations.
 """
 
 from __future__ import annotations
