@@ -3,7 +3,7 @@
 glibc gives every allocation above its mmap threshold (128 kB, rising to at most 32 MB as large blocks are freed)
 pages of its own, new to the process, and hands them back to the kernel when it is freed. A build of a large
 drawing makes dozens of such arrays one after the other (an A0 sheet's masks are 140 MB each; the classification's
-work images 9 to 35 MB), and on the virtual machines this project is measured on, memory new to a process costs
+work images 9 to 35 MB), and on the virtual machines this project is measured on, memory new to a process can cost
 more than the work that fills it (``benchmarks/bench_build.py`` prints both). While :func:`heap_for_builds` is
 active the threshold is raised, so that such arrays come from the heap and what one step frees the next one
 reuses; when the last build ends the settings are those glibc itself reaches after freeing large arrays
