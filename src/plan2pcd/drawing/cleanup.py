@@ -46,7 +46,8 @@ def page_backed(like: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     """An uninitialized array shaped as ``like``, for an OpenCV function to write into (``dst=``).
 
     numpy asks the kernel for huge pages for large arrays (OpenCV's own allocations are mapped 4 kB at a time):
-    on an A0 sheet's 140 million pixels a new OpenCV array took longer to map into memory than to fill."""
+    on an A0 sheet's 140 million pixels a new OpenCV array took longer to map into memory than to fill. While
+    ``build_map`` runs, both come from the heap instead (:mod:`plan2pcd.pipeline.heap`), where this matters less."""
     return np.empty_like(like, dtype=np.uint8)
 
 
