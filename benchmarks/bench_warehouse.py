@@ -24,8 +24,11 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
    percentile against the true poses, the heading error, the failures, beside the LiDAR map's (the scans at
    their true poses, voxel filtered at 0.2 m: the reference measured in the same run).
 
-Run: ``.venv/bin/python benchmarks/bench_warehouse.py [--data DIR] [--aligned] [--height M] [--floor-z Z]`` (needs
-``plan2pcd[gazebo]``).
+``--occupied-inside machines`` builds the maps from ``map.yaml`` with the occupied cells inside the building (away
+from its outer walls) as machines, up to the machine height.
+
+Run: ``.venv/bin/python benchmarks/bench_warehouse.py [--data DIR] [--aligned] [--height M] [--floor-z Z]
+[--occupied-inside CLASS]`` (needs ``plan2pcd[gazebo]``).
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from plan2pcd import build_map
 from plan2pcd.evaluation.sequence import localize_sequence, summarize
 from plan2pcd.localization.config import NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher, prepare_scan
-from plan2pcd.modes import WallMode
+from plan2pcd.modes import InsideClass, WallMode
 from plan2pcd.recipe.model import Extrusion
 from plan2pcd.simulation.gazebo import gazebo_scene
 from plan2pcd.simulation.lidar import VLP16
@@ -206,6 +209,9 @@ def main() -> None:
                     help="with --aligned: the maps' floor at this height instead of the measured one (metres)")
     ap.add_argument("--height", type=float, default=None,
                     help="the walls' height above the floor (default: build_map's, 3 m; the warehouse's are 9 m)")
+    ap.add_argument("--occupied-inside", choices=[c.value for c in InsideClass], default=None,
+                    help="the maps built from map.yaml: the class of the occupied cells inside the building "
+                         "(default: build_map's, walls; machines stand to --machine-height, 2 m)")
     args = ap.parse_args()
     data: Path = args.data
     world_path = data / "worlds" / "no_roof_small_warehouse.world"
@@ -270,9 +276,12 @@ def main() -> None:
                 # every occupied cell an obstacle (--ink all): a SLAM map's cells are not a drawing's ink
                 ("image", image, {"metres_per_pixel": res, "origin_px": (ox, oy), "rotate_deg": deg,
                                   "threshold": threshold, "ink": "all"}),
-                ("map.yaml", source, {}),
+                ("map.yaml", source, {} if args.occupied_inside is None else
+                 {"occupied_inside": args.occupied_inside}),
             ]  # fmt: skip
             for read, drawing, read_opts in inputs:
+                if args.occupied_inside is not None and read == "image":
+                    continue  # the option is an occupancy map's: the image's maps are those of a run without it
                 for label, opts in modes:
                     t = time.perf_counter()
                     try:

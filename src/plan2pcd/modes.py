@@ -191,3 +191,16 @@ def drawing_kind(path: object) -> DrawingKind:
     """The kind of a drawing file by its suffix (anything else is read as an image)."""
     suffix = str(path).rsplit(".", 1)[-1].lower() if "." in str(path) else ""
     return _KIND_OF_SUFFIX.get("." + suffix, DrawingKind.IMAGE)
+
+
+class InsideClass(str, Enum):
+    """The class of an occupancy map's occupied cells inside the building (``--occupied-inside``)."""
+
+    WALLS = "walls"  # z-min to height, as the outer walls
+    MACHINES = "machines"  # up to the machine height
+    FURNITURE = "furniture"  # up to the furniture height
+
+    @property
+    def ink_class(self) -> InkClass:
+        """The class its cells get in the label image."""
+        return MapClass(self.value).ink_class

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plan2pcd.drawing.extrude import building_inside, interior_cells, without_pockets
+from plan2pcd.drawing.extrude import building_inside, interior_cells, outer_walls, without_pockets
 
 
 def _building() -> np.ndarray:
@@ -38,3 +38,31 @@ def test_without_pockets_by_area_and_by_width() -> None:
     np.testing.assert_array_equal(by_width, building_inside(_building(), 3, 20, 2.5))
     assert int(by_width.sum()) == int(inside.sum()) - 9 - 30
     assert not without_pockets(np.zeros((5, 5), dtype=bool), 1, 2.0).any()
+
+
+def test_outer_walls_are_the_cells_next_to_the_outside() -> None:
+    occ = _building()
+    occ[6:9, 5] = 0  # a 3-cell gap in the west wall: closed by the closing, the wall beside it still outer
+    occ[6:34, 57] = 1  # a second wall line 2 cells outside the east wall
+    outer = outer_walls(occ, 5, 1.5)
+    # the four walls, and the east wall's outer line; the east wall itself lies 3 cells in (the cells between
+    # the lines are closed by the closing, so they are not outside)
+    assert outer[5, 5:56].all() and outer[35, 5:20].all() and outer[9:36, 5].all() and outer[6:34, 57].all()
+    assert not outer[7:33, 55].any()  # (its end cells lie diagonally beside the outside past the line's ends)
+    # the store room, the double line and everything else inside stand inside
+    assert not outer[9:14, 40:45].any() and not outer[20:23, 10:42].any()
+    expected = occ.copy()
+    expected[6:35, 6:56] = 0  # inside the west wall's line, the east wall (but its end cells) included
+    expected[6, 55] = expected[33:35, 55] = 1
+    np.testing.assert_array_equal(outer, expected)
+    deeper = outer_walls(occ, 5, 3.0)  # 3 cells deep: the east wall too
+    assert deeper[6:34, 55].all() and not deeper[9:14, 40:45].any()
+    # a wall along the grid's edge is outer; so is every cell where nothing is enclosed
+    edge = np.zeros((10, 10), dtype=np.uint8)
+    edge[0, :] = edge[9, :] = edge[:, 0] = edge[:, 9] = 1
+    edge[4:6, 4:6] = 1
+    np.testing.assert_array_equal(outer_walls(edge, 1, 1.0), edge - (np.arange(10)[:, None] // 4 == 1) *
+                                  (np.arange(10)[None, :] // 4 == 1) * edge)  # fmt: skip
+    line = np.zeros((10, 10), dtype=np.uint8)
+    line[5, 1:9] = 1
+    np.testing.assert_array_equal(outer_walls(line, 1, 1.0), line)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -10,7 +11,7 @@ import numpy.typing as npt
 import pytest
 import yaml
 
-from plan2pcd import build_map
+from plan2pcd import BuildResult, build_map
 from plan2pcd.errors import DrawingError, InputError, OccupancyGridImageError, ParameterError
 from plan2pcd.io.occupancy import occupancy_cells, read_occupancy_yaml
 from plan2pcd.pipeline.bundle import export_map
@@ -180,3 +181,40 @@ def test_survey_walls_at_the_occupied_cells_centres(tmp_path: Path) -> None:
     drawn = drawn[drawn[:, 2] > 0.3]
     west = drawn[(drawn[:, 0] < ORIGIN[0] + 1.0) & (np.abs(drawn[:, 1] - (ORIGIN[1] + 3.0)) < 1.5)]
     np.testing.assert_allclose(west[:, 0], ORIGIN[0] + RES * 6.0, atol=1e-5)  # the ink's inner edge
+
+
+def test_occupied_cells_inside_stand_at_their_class_height(tmp_path: Path) -> None:
+    img = _grid()
+    img[12:15, 15:18] = 0  # a 3 x 3 cell stack in the room, 0.6 m from the nearest wall
+    path = _write(tmp_path, img)
+    stack = _cell_centres(np.pad(np.ones((3, 3), bool), ((12, 15), (15, 22))))
+    ring = _cell_centres(img == 0) - stack
+
+    def tops(res: BuildResult) -> tuple[float, float]:
+        pts = res.points
+        xy = [(round(float(x), 4), round(float(y), 4)) for x, y in pts[:, :2]]
+        on_stack = np.array([p in stack for p in xy])
+        on_ring = np.array([p in ring for p in xy])
+        assert on_stack.any() and on_ring.any() and (on_stack | on_ring).all()
+        return float(pts[on_stack, 2].max()), float(pts[on_ring, 2].max())
+
+    kw: dict[str, Any] = {"gap_m": RES, "height_m": 3.0, "machine_height_m": 1.0, "walls": "fill"}
+    assert tops(build_map(path, **kw)) == pytest.approx((3.0, 3.0))  # by default every occupied cell is wall
+    res = build_map(path, occupied_inside="machines", envelope_m=0.15, **kw)
+    assert tops(res) == pytest.approx((1.0, 3.0), abs=1e-6)
+    assert res.report.figures["source"]["outer_wall_cells"] == len(ring)
+    assert res.report.figures["source"]["inside_cells"] == 9
+    classes = res.report.figures["classes"]
+    assert classes["wall"]["pixels"] == len(ring) and classes["machine"]["pixels"] == 9
+    assert classes["machine"]["z_m"] == [[0.0, 1.0]]
+    furniture = build_map(path, occupied_inside="furniture", envelope_m=0.15, **kw)
+    assert tops(furniture) == pytest.approx((0.8, 3.0), abs=1e-6)  # the furniture height's default
+    with pytest.raises(ParameterError, match="--occupied-inside machines goes with an occupancy map"):
+        build_map(tmp_path / "grid.pgm", metres_per_pixel=RES, occupied_inside="machines")
+    for walls in ("faces", "survey"):  # the faces' and the survey's model take the classes' heights too
+        kw["walls"] = walls
+        built = build_map(path, occupied_inside="machines", envelope_m=0.15, survey_accept_partial=True, **kw)
+        pts = built.points
+        on = (np.abs(pts[:, 0] - (ORIGIN[0] + 1.65)) < 0.2) & (np.abs(pts[:, 1] - (ORIGIN[1] + 1.65)) < 0.2)
+        assert on.sum() > 10 and pts[on, 2].max() <= 1.0 + 1e-6 and pts[:, 2].max() > 1.5, walls
+        assert built.report.figures["classes"]["machine"]["points"] > 10

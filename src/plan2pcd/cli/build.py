@@ -25,7 +25,7 @@ from plan2pcd.cli.options import (
     progress_console,
 )
 from plan2pcd.errors import ParameterError
-from plan2pcd.modes import Binarization, InkClass, InkMode, LengthUnit, PcdEncoding, WallMode
+from plan2pcd.modes import Binarization, InkClass, InkMode, InsideClass, LengthUnit, PcdEncoding, WallMode
 from plan2pcd.recipe.model import Extrusion, Preprocess, Sampling, Scale
 
 
@@ -182,6 +182,26 @@ def build(
         typer.Option(
             help=help_default(
                 Preprocess, "max_wall_thickness_m", "--ink classify: walls are at most this thick (metres)."
+            ),
+            rich_help_panel=INK,
+        ),
+    ] = None,
+    occupied_inside: Annotated[
+        InsideClass | None,
+        typer.Option(
+            help=help_default(
+                Preprocess, "occupied_inside", "Occupancy maps: the class of the occupied cells inside the building, "
+                "away from its outer walls (machines: up to --machine-height; furniture; walls)."
+            ),
+            rich_help_panel=INK,
+        ),
+    ] = None,
+    envelope_depth: Annotated[
+        float | None,
+        typer.Option(
+            help=help_default(
+                Preprocess, "envelope_m", "With --occupied-inside: occupied cells within this of the building's "
+                "outside (m; openings up to --floor-close closed) are its outer walls."
             ),
             rich_help_panel=INK,
         ),
@@ -406,6 +426,8 @@ def build(
         "ink": ink,
         "max_wall_thickness_m": max_wall_thickness,
         "keep": keep,
+        "occupied_inside": occupied_inside,
+        "envelope_m": envelope_depth,
         "classes": parse_classes(classes) if classes else None,
         "scanned": scanned or None,
         "walls": walls,

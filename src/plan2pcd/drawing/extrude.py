@@ -50,12 +50,9 @@ def extrude(points_xy: FloatArray, levels: FloatArray) -> FloatArray:
     return out
 
 
-def interior_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDArray[np.bool_]:
-    """Free cells inside the building on a grid of cells (1 = wall in ``occupied``).
-
-    Openings in the outer walls narrower than ``close_cells`` (doors, gates) are closed first; then every free
-    cell that the outside cannot reach is inside.
-    """
+def outside_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDArray[np.bool_]:
+    """The cells outside the building on a grid of cells (1 = wall in ``occupied``): those the grid's edge
+    reaches once openings in the outer walls narrower than ``close_cells`` (doors, gates) are closed."""
     occ = (occupied > 0).astype(np.uint8)
     if close_cells > 1:
         k = close_cells | 1  # odd, so the closing has a centre and does not shift the walls
@@ -69,8 +66,31 @@ def interior_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDA
     flood = padded.copy()
     ff_mask = np.zeros((padded.shape[0] + 2, padded.shape[1] + 2), dtype=np.uint8)
     cv2.floodFill(flood, ff_mask, (0, 0), 2)
-    outside = flood[1:-1, 1:-1] == 2
-    return np.asarray(~outside & (occ == 0), dtype=np.bool_)
+    return np.asarray(flood[1:-1, 1:-1] == 2, dtype=np.bool_)
+
+
+def interior_cells(occupied: npt.NDArray[np.uint8], close_cells: int) -> npt.NDArray[np.bool_]:
+    """Free cells inside the building on a grid of cells (1 = wall in ``occupied``).
+
+    Openings in the outer walls narrower than ``close_cells`` (doors, gates) are closed first; then every free
+    cell that the outside cannot reach is inside.
+    """
+    return np.asarray(~outside_cells(occupied, close_cells) & (occupied == 0), dtype=np.bool_)
+
+
+def outer_walls(occupied: npt.NDArray[np.uint8], close_cells: int, depth_cells: float) -> npt.NDArray[np.uint8]:
+    """The occupied cells of the building's outer walls (1 = occupied in ``occupied``): those within
+    ``depth_cells`` of the outside (:func:`outside_cells`, openings up to ``close_cells`` closed), a cell beside
+    it at 1. The other occupied cells stand inside the building: racks, machines, stacks, inner walls. Where
+    the occupied cells enclose nothing, every one is an outer wall."""
+    occ = (occupied > 0).astype(np.uint8)
+    outside = outside_cells(occ, close_cells)
+    if not np.any(~outside & (occ == 0)):  # nothing enclosed: no inside to stand in
+        return occ
+    # beyond the grid's edge is outside too: a wall along the edge is an outer wall
+    within = cv2.copyMakeBorder((~outside).astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    depth = cv2.distanceTransform(within, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    return np.asarray(occ & (depth <= depth_cells), dtype=np.uint8)
 
 
 def without_pockets(free: npt.NDArray[np.bool_], min_cells: float,

@@ -16,13 +16,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from plan2pcd.drawing.classify import InkClasses
+from plan2pcd.drawing.extrude import outer_walls
 from plan2pcd.drawing.vectors import raster_frame, rasterize
 from plan2pcd.errors import DrawingError, InputError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
 from plan2pcd.geometry.vector import Stroke, VectorDrawing
 from plan2pcd.io.images import DrawingInfo, file_sha256, probe, read_drawing
 from plan2pcd.io.occupancy import occupancy_cells, read_occupancy_yaml
-from plan2pcd.modes import DrawingKind, InkClass, drawing_kind
+from plan2pcd.modes import DrawingKind, InkClass, InsideClass, drawing_kind
 from plan2pcd.pipeline.walls import DrawingWalls, StepTimer
 from plan2pcd.recipe.files import crop_of, resolve_scale
 from plan2pcd.recipe.model import BuildRecipe
@@ -90,8 +92,29 @@ def occupancy_walls(recipe: BuildRecipe, step: StepTimer) -> DrawingWalls:
     figures: dict[str, Any] = {"map_yaml": meta.to_dict(), "occupied_cells": n_occ, "free_cells": n_free,
                                "unknown_cells": int(occupied.size - n_occ - n_free)}  # fmt: skip
     info = DrawingInfo(meta.image, f"occupancy map ({info.format})", info.width, info.height, info.mode)
-    return DrawingWalls(grey[y0:y1, x0:x1], occupied, n_occ, to_map, scale, crop, info, digest,
-                        parts=[(InkClass.WALL, occupied)], free_mask=free, source=figures)  # fmt: skip
+    parts: list[tuple[InkClass, Mask]] = [(InkClass.WALL, occupied)]
+    classes = None
+    if recipe.preprocess.occupied_inside is not InsideClass.WALLS:
+        with step("walls"):
+            parts, classes = _inside_apart(occupied, recipe, res)
+        figures["outer_wall_cells"] = int(parts[0][1].sum())
+        figures["inside_cells"] = n_occ - figures["outer_wall_cells"]
+    return DrawingWalls(grey[y0:y1, x0:x1], occupied, n_occ, to_map, scale, crop, info, digest, classes,
+                        parts=parts, free_mask=free, source=figures)  # fmt: skip
+
+
+def _inside_apart(occupied: Mask, recipe: BuildRecipe, res: float) -> tuple[list[tuple[InkClass, Mask]], InkClasses]:
+    """An occupancy map's occupied cells as its outer walls (within the envelope depth of the outside, openings up
+    to ``--floor-close`` closed) and those inside the building, of the class ``--occupied-inside``."""
+    pre = recipe.preprocess
+    close = max(1, round(recipe.extrusion.floor_close_m / res))
+    outer = outer_walls(occupied, close, pre.envelope_m / res)
+    inside = occupied & (1 - outer)
+    cls = pre.occupied_inside.ink_class
+    labels = np.where(outer > 0, InkClass.WALL.code, np.where(inside > 0, cls.code, 0)).astype(np.uint8)
+    counts = {c: n for c, n in [(InkClass.WALL, int(outer.sum())), (cls, int(inside.sum()))] if n}
+    parts = [(InkClass.WALL, outer)] + ([(cls, inside)] if counts.get(cls) else [])
+    return parts, InkClasses(labels, counts, paired_fill_px=0, work_px=1)
 
 
 # --- PDF pages ---------------------------------------------------------------------------------------------

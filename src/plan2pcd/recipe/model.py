@@ -17,6 +17,7 @@ from plan2pcd.modes import (
     DrawingKind,
     InkClass,
     InkMode,
+    InsideClass,
     LengthUnit,
     MapClass,
     PcdEncoding,
@@ -77,6 +78,10 @@ class Preprocess(_Section):
     keep: list[InkClass] = []  # ... classes kept as wall besides walls and columns (furniture: at its height)
     classes: dict[MapClass, tuple[int, int, int]] = {}  # ink of this RGB colour (within the tolerance) is this class
     scanned: bool = False  # a scanned sheet: paper light evened out; skew, frame and title block reported
+    # An occupancy map's occupied cells inside the building, away from its outer walls (racks, machines, stacks):
+    # this class, at its height. Outer walls: the cells within envelope_m of the outside.
+    occupied_inside: InsideClass = InsideClass.WALLS
+    envelope_m: Annotated[float, Field(gt=0, le=100.0)] = 0.2
 
     @field_validator("wall_color", mode="before")
     @classmethod
@@ -333,7 +338,12 @@ class BuildRecipe(_Section):
 
     @model_validator(mode="after")
     def _scale_for_kind(self) -> BuildRecipe:
-        self.scale.check_for(drawing_kind(self.drawing))
+        kind = drawing_kind(self.drawing)
+        self.scale.check_for(kind)
+        if self.preprocess.occupied_inside is not InsideClass.WALLS and kind is not DrawingKind.OCCUPANCY:
+            raise ValueError(f"--occupied-inside {self.preprocess.occupied_inside.value} goes with an occupancy map "
+                             f"(its map.yaml), not a {kind.value} drawing: a drawing's classes come from --ink "
+                             "classify or --class NAME=#RRGGBB")  # fmt: skip
         return self
 
     @field_validator("version")
