@@ -42,7 +42,7 @@ from plan2pcd.evaluation.traced import (
     rmf_levels,
     wall_scores,
 )
-from plan2pcd.modes import WallMode
+from plan2pcd.modes import Binarization, WallMode
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 GAP_M = 0.1
@@ -51,6 +51,7 @@ RMF_BUILDINGS = ("clinic", "airport_terminal", "hotel")
 # draws its walls in one grey, its furniture, text and door swings in others. The clinic's walls are black like
 # its furniture, the airport's grey like its zone borders, the MLSTRUCT sheets one colour throughout.
 WALL_COLOUR_PLANS = ("rmf hotel",)
+ZONE_PLANS = ("rmf airport_terminal",)  # colour-coded: zones of fill colour, their borders the walls
 
 
 def wall_colour(drawing: Path) -> tuple[int, int, int]:
@@ -66,9 +67,13 @@ def wall_colour(drawing: Path) -> tuple[int, int, int]:
 
 
 def user_options(name: str, tw: TracedWalls) -> dict[str, Any]:
-    """What a user would give beyond the scale: the walls' colour on the plans that have one."""
+    """What a user would give beyond the scale: the walls' colour on the plans that have one; on a colour-coded
+    plan whose walls are its zones' borders, edge binarization, without the symbols' and labels' outlines (ink
+    components under 800 px)."""
     if name.startswith(WALL_COLOUR_PLANS):
         return {"wall_color": wall_colour(tw.drawing)}
+    if name.startswith(ZONE_PLANS):
+        return {"binarization": "edges", "min_area_px": 800}
     return {}
 
 
@@ -174,6 +179,9 @@ def main() -> None:
                     help="all: every pixel of ink is wall (this script's default, as the paper's method; build_map's "
                          "is classify); classify: only walls and columns")
     ap.add_argument("--scanned", action="store_true", help="build with --scanned (paper light evened out)")
+    ap.add_argument("--binarization", choices=[b.value for b in Binarization], default=None,
+                    help="how ink is told from paper (default: build_map's, Otsu; edges: where the colour changes)")
+    ap.add_argument("--min-area", type=int, default=None, help="drop ink components under this many pixels")
     ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_M, help="metres (default 0.25)")
     ap.add_argument("--data", type=Path, default=DATA, help="the shared data folder (default ../shared/data)")
     ap.add_argument("--only", default=None, help="only drawings whose name contains this text")
@@ -183,7 +191,8 @@ def main() -> None:
         help="with --walls survey: build partial surveys instead of refusing them (not the default)",
     )
     ap.add_argument("--user-options", action="store_true",
-                    help="also the options a user would give: the walls' colour where the plan has one (the hotel)")
+                    help="also the options a user would give: the walls' colour where the plan has one (the hotel), "
+                         "edge binarization on the colour-coded airport")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of the table")
     args = ap.parse_args()
     if not args.data.is_dir():
@@ -194,6 +203,10 @@ def main() -> None:
     extra["ink"] = args.ink
     if args.scanned:
         extra["scanned"] = True
+    if args.binarization is not None:
+        extra["binarization"] = args.binarization
+    if args.min_area is not None:
+        extra["min_area_px"] = args.min_area
     found = [(n, tw) for n, tw in drawings(args.data) if args.only is None or args.only in n]
     log(f"{len(found)} drawings; walls={args.walls}, ink={args.ink}, gap {GAP_M} m, tolerance {args.tolerance} m; "
         "warming up")
@@ -218,9 +231,11 @@ def main() -> None:
         "scanned": args.scanned,
         "gap_m": GAP_M,
         "scale": "metres_per_pixel from the drawing's data (RMF: least squares over its measurements)",
-        "other_options": "defaults (Otsu binarization, no min area/thickness, no ignore/crop; "
-                         + ("the wall colour on " + ", ".join(WALL_COLOUR_PLANS) if args.user_options
-                            else "no wall colour") + ")",
+        "binarization": args.binarization or "otsu",
+        "min_area_px": args.min_area or 0,
+        "other_options": "defaults (no min thickness, no ignore/crop; "
+                         + ("the wall colour on " + ", ".join(WALL_COLOUR_PLANS) + "; edges, min area 800 px on "
+                            + ", ".join(ZONE_PLANS) if args.user_options else "no wall colour") + ")",
         **({"survey_accept_partial": True} if args.accept_partial else {}),
         "tolerance_m": args.tolerance,
         "sample_m": DEFAULT_SAMPLE_M,
@@ -232,7 +247,9 @@ def main() -> None:
         return
     partial = " (partial surveys accepted)" if args.accept_partial else ""
     scanned = ", scanned" if args.scanned else ""
-    print(f"walls={args.walls}{partial}, ink={args.ink}{scanned}, gap {GAP_M} m, scale from the drawing's data, "
+    edges = f", binarization {args.binarization}" if args.binarization else ""
+    edges += f", min area {args.min_area} px" if args.min_area else ""
+    print(f"walls={args.walls}{partial}, ink={args.ink}{scanned}{edges}, gap {GAP_M} m, scale from the drawing's data, "
           "every other option at its "
           f"default; tolerance {args.tolerance} m, traced walls sampled every {DEFAULT_SAMPLE_M} m")  # fmt: skip
     print()

@@ -83,7 +83,8 @@ def main() -> None:
                          "MODE+all --ink all")
     ap.add_argument("--spacing", type=float, default=4.0, help="places every this many metres")
     ap.add_argument("--user-options", action="store_true",
-                    help="also the options a user would give: the walls' colour where the plan has one (the hotel)")
+                    help="also the options a user would give: the walls' colour where the plan has one (the hotel), "
+                         "edge binarization on the colour-coded airport")
     ap.add_argument("--headings", type=int, default=2)
     args = ap.parse_args()
     found = [(n, tw) for n, tw in drawings(args.data) if args.only in n]

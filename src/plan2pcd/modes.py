@@ -11,6 +11,7 @@ class Binarization(str, Enum):
     OTSU = "otsu"
     FIXED = "fixed"
     ADAPTIVE = "adaptive"
+    EDGES = "edges"  # where the colour changes: the borders of a colour-coded plan's zones, and its lines
 
 
 class WallMode(str, Enum):

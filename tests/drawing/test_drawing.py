@@ -10,10 +10,12 @@ from plan2pcd.drawing.cleanup import (
     binarize,
     check_wall_fraction,
     clear_regions,
+    colour_edges,
     outline,
     remove_small_components,
     remove_thin_strokes,
     select_colour,
+    to_grey,
     wall_mask,
 )
 from plan2pcd.errors import DrawingError, ParameterError
@@ -155,3 +157,47 @@ def test_wall_fraction_checks() -> None:
     with pytest.raises(DrawingError, match="inverted"):
         check_wall_fraction(np.ones((5, 5), np.uint8))
     assert check_wall_fraction(np.eye(5, dtype=np.uint8)) == 5
+
+
+def _zones() -> np.ndarray:
+    """A 60 x 80 px BGR plan on white paper: a lilac zone (rows 10-29, columns 10-39) beside a pale orange one
+    (rows 10-29, columns 40-69), with no line between them; below, a black line one pixel wide (row 45) and a
+    grey band three pixels wide (rows 50-52), both from column 10 to 69."""
+    img = np.full((60, 80, 3), 254, dtype=np.uint8)
+    img[10:30, 10:40] = (248, 205, 225)  # BGR of RGB (225, 205, 248)
+    img[10:30, 40:70] = (207, 228, 255)  # RGB (255, 228, 207)
+    img[45, 10:70] = 0
+    img[50:53, 10:70] = 128
+    return img
+
+
+def test_colour_edges_are_the_borders_of_zones_and_the_lines() -> None:
+    img = _zones()
+    edges = colour_edges(img, 16)
+    expected = np.zeros((60, 80), dtype=np.uint8)
+    # the lilac zone is darker than the orange one and the paper: its edge is its own outermost pixels
+    expected[10, 10:40] = expected[29, 10:40] = expected[10:30, 10] = expected[10:30, 39] = 1
+    # the orange zone's edge against the paper (its side against the lilac zone is the lilac's)
+    expected[10, 40:70] = expected[29, 40:70] = expected[10:30, 69] = 1
+    expected[45, 10:70] = 1  # a one-pixel line is its own pixels
+    expected[50, 10:70] = expected[52, 10:70] = 1  # a wider band gives its two faces ...
+    expected[50:53, 10] = expected[50:53, 69] = 1  # ... and its ends
+    np.testing.assert_array_equal(edges, expected)
+    # Otsu takes the black line and the grey band, and neither zone (both lighter than its threshold)
+    otsu = binarize(to_grey(img), Binarization.OTSU)
+    assert otsu[45, 10:70].all() and not otsu[10:30, 10:70].any()
+    # a step above the zones' own contrast with the paper and each other leaves only the lines
+    strong = colour_edges(img, 140)
+    assert strong[45, 10:70].all() and not strong[10:30].any()
+    np.testing.assert_array_equal(colour_edges(to_grey(img), 16)[45], edges[45])  # grey images too
+
+
+def test_edge_binarization_in_wall_mask_and_its_errors() -> None:
+    img = _zones()
+    np.testing.assert_array_equal(wall_mask(img, Preprocess(binarization=Binarization.EDGES)), colour_edges(img, 16))
+    with pytest.raises(DrawingError, match="no colour edges"):
+        wall_mask(np.full((20, 20, 3), 200, dtype=np.uint8), Preprocess(binarization=Binarization.EDGES))
+    with pytest.raises(ParameterError, match="edge step must be 1 to 255"):
+        colour_edges(img, 0)
+    with pytest.raises(ValueError, match="a threshold and --invert go"):
+        Preprocess(binarization=Binarization.EDGES, threshold=100, invert=True)

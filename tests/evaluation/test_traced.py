@@ -399,6 +399,22 @@ def test_the_default_map_of_real_drawings_keeps_its_figures(shared_data: Path, b
     assert s.precision >= precision - 0.03 and s.recall >= recall - 0.03
 
 
+def test_edges_find_the_zone_borders_of_the_airport(shared_data: Path) -> None:
+    """The airport draws its zones as fill colours whose borders are the traced walls: edge binarization (with
+    the symbols' outlines dropped, as bench_real_drawings.py --user-options builds it) finds them where Otsu
+    does not. Its figures (docs/drawings.md) less 0.03, and recall above Otsu's by far."""
+    path = shared_data / "floorplans_rmf" / "airport_terminal.building.yaml"
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    tw = read_rmf_level(path, "L1")
+    res = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill", binarization="edges",
+                    min_area_px=800)  # fmt: skip
+    s = wall_scores(res.wall_points_xy, tw.segments)
+    assert s.precision >= 0.625 - 0.03 and s.recall >= 0.924 - 0.03
+    otsu = build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=0.1, walls="fill", min_area_px=800)
+    assert s.recall > wall_scores(otsu.wall_points_xy, tw.segments).recall + 0.1
+
+
 # ------------------------------------------------------------------------------------------- the traced building
 
 AUTO_848_PASSES = 0.91  # what benchmarks/bench_real_localization.py printed for floor 848 with the defaults

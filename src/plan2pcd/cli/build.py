@@ -119,7 +119,8 @@ def build(
     binarization: Annotated[
         Binarization | None,
         typer.Option(
-            help=help_default(Preprocess, "binarization", "How ink is told from paper."), rich_help_panel=INK
+            help=help_default(Preprocess, "binarization", "How ink is told from paper (edges: where the colour "
+                         "changes, for colour-coded plans)."), rich_help_panel=INK
         ),
     ] = None,
     threshold: Annotated[
@@ -137,6 +138,14 @@ def build(
         float | None,
         typer.Option(
             help=help_default(Preprocess, "adaptive_offset", "Adaptive binarization: offset."), rich_help_panel=INK
+        ),
+    ] = None,
+    edge_step: Annotated[
+        int | None,
+        typer.Option(
+            help=help_default(Preprocess, "edge_step", "Edge binarization: neighbouring pixels whose colours differ "
+                              "by more than this (0-255, any channel) give ink, the darker of the two."),
+            rich_help_panel=INK,
         ),
     ] = None,
     invert: Annotated[bool, typer.Option("--invert", help="Light ink on dark paper.", rich_help_panel=INK)] = False,
@@ -416,6 +425,7 @@ def build(
         "threshold": threshold,
         "block_size_px": block_size,
         "adaptive_offset": adaptive_offset,
+        "edge_step": edge_step,
         "invert": invert or None,
         "wall_color": parse_colour(wall_color) if wall_color else None,
         "color_tolerance": color_tolerance,

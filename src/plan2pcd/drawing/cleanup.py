@@ -26,6 +26,7 @@ __all__ = [
     "binarize",
     "check_wall_fraction",
     "clear_regions",
+    "colour_edges",
     "outline",
     "remove_small_components",
     "remove_thin_strokes",
@@ -91,6 +92,30 @@ def binarize(
     else:  # pragma: no cover - exhaustive over the enum
         raise ParameterError(f"unknown binarization {method!r}")
     return np.asarray(mask, dtype=np.uint8)
+
+
+def colour_edges(image: npt.NDArray[np.uint8], step: int) -> Mask:
+    """Ink where the colour changes: of two neighbouring pixels (side by side, or one above the other) whose
+    colours differ by more than ``step`` (0-255) on any channel, the darker (by grey level; the left or upper one
+    when equally dark) is ink. So a line one pixel wide is its own pixels, a wider one its two edges, and the
+    border between two zones of a colour-coded plan (drawn as a change of fill colour, or as a light line that no
+    grey threshold takes) the edge of the darker zone. ``image``: ``(H, W, 3)`` BGR or ``(H, W)`` grey uint8."""
+    if image.dtype != np.uint8 or image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
+        raise ParameterError(f"colour edges expect a (H, W) or (H, W, 3) uint8 image, got {image.shape} {image.dtype}")
+    if not 1 <= step <= 255:
+        raise ParameterError(f"the edge step must be 1 to 255 grey levels, got {step}")
+    grey = to_grey(image)
+    mask = np.zeros(grey.shape, dtype=np.uint8)
+    for axis in (1, 0):  # neighbours side by side, then one above the other
+        n = image.shape[axis]
+        first = (slice(None), slice(0, n - 1)) if axis == 1 else (slice(0, n - 1), slice(None))
+        second = (slice(None), slice(1, n)) if axis == 1 else (slice(1, n), slice(None))
+        diff = cv2.absdiff(np.ascontiguousarray(image[first]), np.ascontiguousarray(image[second]))
+        changed = (diff.max(axis=2) if diff.ndim == 3 else diff) > step
+        first_darker = grey[first] <= grey[second]
+        mask[first] |= changed & first_darker
+        mask[second] |= changed & ~first_darker
+    return mask
 
 
 def _refuse_occupancy_grid(grey: npt.NDArray[np.uint8]) -> None:
@@ -227,6 +252,13 @@ def wall_mask(image: npt.NDArray[np.uint8], pre: Preprocess, offset: tuple[int, 
     if pre.wall_color is not None:
         mask = select_colour(image, pre.wall_color, pre.color_tolerance)
         found = "ink of the wall colour"
+    elif pre.binarization is Binarization.EDGES:
+        mask = colour_edges(image, pre.edge_step)
+        found = "colour edges"
+        if not cv2.countNonZero(mask):
+            raise DrawingError(f"the drawing has no colour edges (no neighbouring pixels differ by more than "
+                               f"--edge-step {pre.edge_step}): expected lines or zones of another colour than the "
+                               "paper; lower the step")  # fmt: skip
     else:
         grey = to_grey(image)
         if pre.scanned:  # the paper's light evened out first: a window wider than any filled wall (2 % of the sheet)

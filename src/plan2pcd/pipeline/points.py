@@ -28,7 +28,7 @@ from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
 from plan2pcd.geometry.vector import Stroke, VectorDrawing
 from plan2pcd.io.images import DrawingInfo, probe, read_drawing
 from plan2pcd.io.occupancy import map_yaml_naming
-from plan2pcd.modes import WALL_CLASSES, DrawingKind, InkClass, InkMode, MapClass, WallMode, drawing_kind
+from plan2pcd.modes import WALL_CLASSES, Binarization, DrawingKind, InkClass, InkMode, MapClass, WallMode, drawing_kind
 from plan2pcd.pipeline.sources import (
     GEOMETRY_CLASSES,
     check_pdf,
@@ -152,7 +152,8 @@ def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawing
         to_map, scale, crop = drawing_frame(recipe, info.width, info.height)
         x0, y0, x1, y1 = crop
         pre = recipe.preprocess
-        image = read_drawing(drawing, colour=pre.wall_color is not None or bool(pre.classes))[y0:y1, x0:x1]
+        colour = pre.wall_color is not None or bool(pre.classes) or pre.binarization is Binarization.EDGES
+        image = read_drawing(drawing, colour=colour)[y0:y1, x0:x1]
     try:
         return image_walls(recipe, image, info, digest, to_map, scale, crop, step)
     except OccupancyGridImageError as exc:

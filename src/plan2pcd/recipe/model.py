@@ -66,6 +66,7 @@ class Preprocess(_Section):
     threshold: Annotated[int, Field(ge=0, le=255)] | None = None
     block_size_px: Annotated[int, Field(ge=3)] = 51
     adaptive_offset: float = 10.0
+    edge_step: Annotated[int, Field(ge=1, le=255)] = 16  # edges: a colour step (any channel, 0-255) that is ink
     invert: bool = False
     wall_color: tuple[int, int, int] | None = None
     color_tolerance: Annotated[float, Field(ge=0)] = 60.0
@@ -111,6 +112,14 @@ class Preprocess(_Section):
             raise ValueError("fixed binarization needs a threshold (0-255)")
         if self.threshold is not None and self.binarization is Binarization.OTSU:
             raise ValueError("a threshold goes with fixed binarization; Otsu picks its own")
+        if self.binarization is Binarization.EDGES:
+            given = [name for name, on in [("a threshold", self.threshold is not None), ("--invert", self.invert),
+                                            ("a wall colour", self.wall_color is not None),
+                                            ("--scanned", self.scanned)] if on]  # fmt: skip
+            if given:
+                raise ValueError(f"edge binarization takes the borders where the colour changes (--edge-step); "
+                                 f"{' and '.join(given)} go(es) with a grey threshold: expected otsu, fixed or "
+                                 "adaptive binarization with them")  # fmt: skip
         if self.block_size_px % 2 == 0:
             raise ValueError(f"block_size_px must be odd, got {self.block_size_px}")
         if self.wall_color is not None and not all(0 <= c <= 255 for c in self.wall_color):
