@@ -201,3 +201,18 @@ def test_edge_binarization_in_wall_mask_and_its_errors() -> None:
         colour_edges(img, 0)
     with pytest.raises(ValueError, match="a threshold and --invert go"):
         Preprocess(binarization=Binarization.EDGES, threshold=100, invert=True)
+
+
+def test_colour_edges_match_a_reference_on_random_colours() -> None:
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (40, 50, 3), dtype=np.uint8)
+    img[rng.random((40, 50)) < 0.5] = 200  # runs of one colour, so that not every pair is an edge
+    ref = np.zeros((40, 50), dtype=np.uint8)
+    grey = to_grey(img).astype(int)
+    wide = img.astype(int)
+    for (y, x), (y2, x2) in [(((y, x)), (y, x + 1)) for y in range(40) for x in range(49)] + \
+            [((y, x), (y + 1, x)) for y in range(39) for x in range(50)]:  # fmt: skip
+        if np.abs(wide[y, x] - wide[y2, x2]).max() > 30:
+            ref[(y, x) if grey[y, x] <= grey[y2, x2] else (y2, x2)] = 1
+    np.testing.assert_array_equal(colour_edges(img, 30), ref)
+    assert 0 < ref.sum() < ref.size

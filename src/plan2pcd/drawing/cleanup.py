@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 
 import cv2
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -106,16 +107,31 @@ def colour_edges(image: npt.NDArray[np.uint8], step: int) -> Mask:
         raise ParameterError(f"the edge step must be 1 to 255 grey levels, got {step}")
     grey = to_grey(image)
     mask = np.zeros(grey.shape, dtype=np.uint8)
-    for axis in (1, 0):  # neighbours side by side, then one above the other
-        n = image.shape[axis]
-        first = (slice(None), slice(0, n - 1)) if axis == 1 else (slice(0, n - 1), slice(None))
-        second = (slice(None), slice(1, n)) if axis == 1 else (slice(1, n), slice(None))
-        diff = cv2.absdiff(np.ascontiguousarray(image[first]), np.ascontiguousarray(image[second]))
-        changed = (diff.max(axis=2) if diff.ndim == 3 else diff) > step
-        first_darker = grey[first] <= grey[second]
-        mask[first] |= changed & first_darker
-        mask[second] |= changed & ~first_darker
+    _mark_edges(image if image.ndim == 3 else image[:, :, None], grey, step, mask)
     return mask
+
+
+@numba.njit(cache=True, nogil=True)
+def _mark_edges(image: npt.NDArray[np.uint8], grey: npt.NDArray[np.uint8], step: int, out: Mask) -> None:
+    """:func:`colour_edges` in one pass over the sheet: OpenCV's absdiff, channel maximum and comparisons, one
+    array each, took 6.9 s and 2 GB on an A0 sheet's 140 million colour pixels."""
+    h, w, channels = image.shape
+    for y in range(h):
+        for x in range(w):
+            for dy, dx in ((0, 1), (1, 0)):  # the right neighbour, the lower one
+                y2, x2 = y + dy, x + dx
+                if y2 >= h or x2 >= w:
+                    continue
+                largest = 0
+                for k in range(channels):  # signed: numba's int() of a uint8 stays unsigned
+                    d = int(abs(np.int32(image[y, x, k]) - np.int32(image[y2, x2, k])))
+                    if d > largest:
+                        largest = d
+                if largest > step:
+                    if grey[y, x] <= grey[y2, x2]:
+                        out[y, x] = 1
+                    else:
+                        out[y2, x2] = 1
 
 
 def _refuse_occupancy_grid(grey: npt.NDArray[np.uint8]) -> None:
