@@ -9,8 +9,8 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
    meshes at 0.3 to 1.5 m; the offset (and rotation) that best fits them is measured and printed.
 3. Maps are built from the 2D map with ``plan2pcd.build_map`` (``metres_per_pixel`` the yaml's resolution, the
    origin pixel placed so that the map frame is the world frame, the yaml's threshold, ``--ink all``: every
-   occupied cell is an obstacle), for ``--walls fill``, ``outline --floor``, ``faces``, ``survey`` and ``auto``,
-   every other option at its default.
+   occupied cell is an obstacle), for ``--walls fill`` (with and without ``--floor``), ``outline --floor``,
+   ``faces``, ``survey`` and ``auto``, every other option at its default.
    The same maps are built from ``map.yaml`` itself, as ``plan2pcd build map.yaml`` does (an occupancy input:
    its occupied cells are the walls, its known free cells the floor and the inside).
    With ``--aligned`` the same maps are built again with the measured offset taken out of the origin (and the
@@ -249,7 +249,8 @@ def main() -> None:
           f"({np.mean([len(s) for s in sim.scans]):,.0f} points each), closest to the meshes "
           f"{clear.min():.2f} m; simulated in {time.perf_counter() - t:.0f} s")  # fmt: skip
 
-    modes = [("fill", {"walls": "fill"}), ("outline --floor", {"walls": "outline", "floor": True}),
+    modes = [("fill", {"walls": "fill"}), ("fill --floor", {"walls": "fill", "floor": True}),
+             ("outline --floor", {"walls": "outline", "floor": True}),
              ("faces", {"walls": "faces"}), ("survey", {"walls": "survey"})]  # fmt: skip
     if "auto" in {m.value for m in WallMode}:
         modes.append(("auto", {"walls": "auto"}))
