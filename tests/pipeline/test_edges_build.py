@@ -35,3 +35,23 @@ def test_zone_borders_become_walls(tmp_path: Path) -> None:
     rebuilt = build_map(load_recipe(res.recipe_path), tmp_path / "again.pcd")
     assert (tmp_path / "again.pcd").read_bytes() == (tmp_path / "zones.pcd").read_bytes()
     assert rebuilt.recipe.preprocess.binarization.value == "edges"
+
+
+def test_a_plan_of_coloured_zones_is_told_to_take_their_borders(tmp_path: Path) -> None:
+    img = np.full((200, 200, 3), 254, dtype=np.uint8)
+    img[20:180, 20:100] = (248, 205, 225)  # two zones over 64 % of the sheet
+    img[20:180, 100:180] = (207, 228, 255)
+    cv2.rectangle(img, (10, 10), (190, 190), (0, 0, 0), 3)  # an outer wall in ink
+    path = tmp_path / "zones.png"
+    cv2.imwrite(str(path), img)
+    src = build_map(path, metres_per_pixel=MPP, walls="fill").report.figures["source"]
+    assert src["suggested_options"] == ["--binarization", "edges"]
+    # judged on every fourth pixel: 40 x 40 of 50 x 50 samples are zone, less the rims of one sample where the
+    # zones meet the paper or each other (156 + 80)
+    assert abs(src["flat_tint_share"] - (1600 - 156 - 80) / 2500) < 0.002
+    edged = build_map(path, metres_per_pixel=MPP, walls="fill", binarization="edges")
+    assert "source" not in edged.report.figures  # given: nothing to suggest
+    ink_only = img.copy()
+    ink_only[20:180, 20:180] = 254
+    cv2.imwrite(str(path), ink_only)
+    assert "source" not in build_map(path, metres_per_pixel=MPP, walls="fill").report.figures

@@ -566,6 +566,11 @@ def _print_build_summary(result: Any) -> None:
         found += ", a title block" if sheet["title_block_px"] else ""
         give = " ".join(sheet["suggested_options"])
         table.add_row("scanned sheet", found + (f"; to straighten and leave them out: {give}" if give else ""))
+    tint = fig.get("source", {}).get("flat_tint_share")
+    if tint is not None:
+        give = " ".join(fig["source"]["suggested_options"])
+        table.add_row("colour zones", f"{tint:.0%} of the sheet is flat tint, a plan of coloured zones: their borders "
+                                      f"are walls a grey threshold misses; to take them: {give}")  # fmt: skip
     lo, hi = fig["bounds_min"], fig["bounds_max"]
     table.add_row("bounds", f"x {lo[0]:.2f}..{hi[0]:.2f}  y {lo[1]:.2f}..{hi[1]:.2f}  z {lo[2]:.2f}..{hi[2]:.2f} m")
     table.add_row("time", f"{sum(rep['timings_s'].values()):.2f} s")

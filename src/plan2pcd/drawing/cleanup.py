@@ -28,6 +28,7 @@ __all__ = [
     "check_wall_fraction",
     "clear_regions",
     "colour_edges",
+    "flat_tint_share",
     "outline",
     "remove_small_components",
     "remove_thin_strokes",
@@ -238,6 +239,18 @@ def outline(mask: Mask) -> Mask:
     # made two temporaries)
     cv2.subtract(mask, eroded, dst=eroded)
     return np.asarray(eroded, dtype=np.uint8)
+
+
+def flat_tint_share(grey: npt.NDArray[np.uint8]) -> float:
+    """The share of a sheet in flat tints: pixels lighter than ink and darker than paper (grey 150 to 245) whose
+    3 x 3 neighbourhood holds one grey (within 2), judged on every fourth row and column. A plan of coloured zones
+    is mostly tint (the airport terminal of ../shared/data: 0.45); of its 19 other real plans, drawn in ink, one
+    whose rooms are tinted cream has 0.09, the others 0.04 or less."""
+    sample = np.ascontiguousarray(grey[::4, ::4])
+    kernel = np.ones((3, 3), np.uint8)
+    spread = cv2.subtract(cv2.dilate(sample, kernel), cv2.erode(sample, kernel))
+    tint = (sample >= 150) & (sample <= 245) & (spread <= 2)
+    return float(tint.mean())
 
 
 def check_wall_fraction(mask: Mask, max_fraction: float = 0.9) -> int:

@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from plan2pcd.drawing.classify import InkClasses, classify_ink
-from plan2pcd.drawing.cleanup import check_wall_fraction, outline, wall_mask
+from plan2pcd.drawing.cleanup import check_wall_fraction, flat_tint_share, outline, to_grey, wall_mask
 from plan2pcd.drawing.colours import all_ink_classes, colour_labels, with_colour_classes
 from plan2pcd.drawing.extrude import building_inside, extrude, facing_inside, interior_cells, levels_in, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
@@ -53,6 +53,10 @@ LOW_CLASSES = (InkClass.FURNITURE, InkClass.MACHINE)  # ... standing on the floo
 # --ink classify stops below this share of the ink kept as wall: the real drawings of docs/drawings.md keep 30 %
 # (the airport terminal's grey zones) to 100 %; occupancy grids given as images 0.1 % (Willow Garage) to 39 %
 MIN_CLASSIFIED_WALL_SHARE = 0.15
+# A drawing with at least this share of flat tint (flat_tint_share) is reported as a plan of coloured zones, with
+# --binarization edges suggested: the airport terminal of docs/drawings.md has 0.45, the 19 other real plans 0.09 at
+# most
+ZONE_PLAN_TINT = 0.25
 
 
 @dataclass
@@ -208,7 +212,14 @@ def image_walls(recipe: BuildRecipe, image: npt.NDArray[np.uint8], info: Drawing
     if pre.scanned:
         with step("sheet"):
             sheet = sheet_figures(mask, (x0, y0))
-    return DrawingWalls(image, mask, wall_pixels, to_map, scale, crop, info, digest, classes, sheet, parts)
+    walls = DrawingWalls(image, mask, wall_pixels, to_map, scale, crop, info, digest, classes, sheet, parts)
+    if pre.binarization is not Binarization.EDGES and not pre.classes and pre.wall_color is None:
+        with step("walls"):
+            tint = flat_tint_share(to_grey(image))
+        if tint >= ZONE_PLAN_TINT:
+            # a plan of coloured zones: their borders are its walls, which a grey threshold misses
+            walls.source = {"flat_tint_share": round(tint, 3), "suggested_options": ["--binarization", "edges"]}
+    return walls
 
 
 def _ink_classes(ink: Mask, colours: Mask | None, metres_per_pixel: float, recipe: BuildRecipe) -> InkClasses:
