@@ -77,6 +77,33 @@ def user_options(name: str, tw: TracedWalls) -> dict[str, Any]:
     return {}
 
 
+# What docs/drawings.md tells a user of each kind of plan to give beyond the scale (--recommended): --ink classify
+# for CAD plots with furniture, text and door swings (the clinic, the hotel, floor 302), the hotel's wall colour too;
+# edges for the colour-coded airport; nothing for the sheets that show only wall outlines.
+CAD_PLOTS = ("rmf clinic", "rmf hotel", "mlstruct 302")
+
+
+def recommended(name: str, tw: TracedWalls) -> dict[str, Any]:
+    """The options of ``--recommended`` for one drawing (see ``CAD_PLOTS``)."""
+    out = user_options(name, tw)
+    if name.startswith(CAD_PLOTS):
+        out["ink"] = "classify"
+    return out
+
+
+def options_text(opts: dict[str, Any]) -> str:
+    """Build options as the command line gives them."""
+    words = []
+    for k, v in opts.items():
+        if k == "wall_color":
+            words.append("--wall-color #{:02x}{:02x}{:02x}".format(*v))
+        elif k == "min_area_px":
+            words.append(f"--min-area {v}")
+        else:
+            words.append(f"--{k.replace('_', '-')} {v}")
+    return " ".join(words) or "-"
+
+
 def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
@@ -146,22 +173,27 @@ def run_one(name: str, tw: TracedWalls, walls: str, tolerance: float, extra: dic
 def table(rows: list[dict[str, Any]]) -> str:
     survey = any(r.get("survey_coverage") is not None for r in rows)
     chosen = any(r.get("walls_chosen") is not None for r in rows)
+    given = any("user_options" in r for r in rows)
     head = "| drawing | size px | m/px | map points | wall points (2D) | precision | recall | build s |"
     head += " survey coverage |" if survey else ""
     head += " walls chosen |" if chosen else ""
-    lines = [head, "|---|---|---|---|---|---|---|---|" + ("---|" if survey else "") + ("---|" if chosen else "")]
+    head += " options |" if given else ""
+    lines = [head, "|---|---|---|---|---|---|---|---|" + ("---|" if survey else "") + ("---|" if chosen else "")
+             + ("---|" if given else "")]
     refused = []
     for r in rows:
         size = f"{r['size_px'][0]} x {r['size_px'][1]}"
         extra = (" - |" if survey else "") + (" - |" if chosen else "")
+        opts = f" {options_text(r.get('user_options', {}))} |" if given else ""
         if "error" in r:
             refused.append(f"{r['drawing']}: {r['error']}")
             lines.append(f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | refused | - | - | - | "
-                         f"{r['build_s']:.2f} |" + extra)  # fmt: skip
+                         f"{r['build_s']:.2f} |" + extra + opts)  # fmt: skip
             continue
         cov = r.get("survey_coverage")
         extra = (f" {cov:.3f} |" if cov is not None else " - |") if survey else ""
         extra += f" {r['walls_chosen']} |" if chosen else ""
+        extra += opts
         lines.append(
             f"| {r['drawing']} | {size} | {r['metres_per_pixel']:.5f} | {r['map_points']:,} | {r['wall_points_xy']:,} "
             f"| {r['precision']:.3f} | {r['recall']:.3f} | {r['build_s']:.2f} |{extra}"
@@ -193,6 +225,9 @@ def main() -> None:
     ap.add_argument("--user-options", action="store_true",
                     help="also the options a user would give: the walls' colour where the plan has one (the hotel), "
                          "edge binarization on the colour-coded airport")
+    ap.add_argument("--recommended", action="store_true",
+                    help="each drawing with the options docs/drawings.md recommends for its kind of plan (--ink "
+                         "classify on CAD plots, the --user-options); an options column in the table")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of the table")
     args = ap.parse_args()
     if not args.data.is_dir():
@@ -215,7 +250,7 @@ def main() -> None:
     t_all = time.perf_counter()
     for i, (name, tw) in enumerate(found, 1):
         log(f"[{i}/{len(found)}] {name}: {tw.width_px} x {tw.height_px} px at {tw.metres_per_pixel:.5f} m/px ...")
-        mine = user_options(name, tw) if args.user_options else {}
+        mine = recommended(name, tw) if args.recommended else user_options(name, tw) if args.user_options else {}
         row = run_one(name, tw, args.walls, args.tolerance, {**extra, **mine})
         if mine:
             row["user_options"] = {k: list(v) if isinstance(v, tuple) else v for k, v in mine.items()}
@@ -235,7 +270,8 @@ def main() -> None:
         "min_area_px": args.min_area or 0,
         "other_options": "defaults (no min thickness, no ignore/crop; "
                          + ("the wall colour on " + ", ".join(WALL_COLOUR_PLANS) + "; edges, min area 800 px on "
-                            + ", ".join(ZONE_PLANS) if args.user_options else "no wall colour") + ")",
+                            + ", ".join(ZONE_PLANS) if args.user_options or args.recommended else "no wall colour")
+                         + ("; --ink classify on " + ", ".join(CAD_PLOTS) if args.recommended else "") + ")",
         **({"survey_accept_partial": True} if args.accept_partial else {}),
         "tolerance_m": args.tolerance,
         "sample_m": DEFAULT_SAMPLE_M,

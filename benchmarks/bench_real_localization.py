@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 import plan2pcd
-from bench_real_drawings import drawings, user_options  # the same drawings, found the same way (this folder)
+from bench_real_drawings import drawings, recommended, user_options  # the same drawings, found the same way
 from plan2pcd.errors import Plan2PcdError
 from plan2pcd.evaluation.assess import AssessConfig, assess_map
 from plan2pcd.evaluation.traced import TracedWalls, traced_scene
@@ -53,10 +53,11 @@ def run_one(name: str, tw: TracedWalls, modes: list[str], cfg: AssessConfig,
         walls, *extra = mode.split("+")
         t = time.perf_counter()
         try:
+            # the mode's own +classify or +all over the drawing's options
+            opts = {**more, **({"ink": "classify"} if "classify" in extra else {}),
+                    **({"ink": "all"} if "all" in extra else {})}  # fmt: skip
             res = plan2pcd.build_map(tw.drawing, metres_per_pixel=tw.metres_per_pixel, gap_m=GAP_M, walls=walls,
-                                     height_m=HEIGHT_M, floor="floor" in extra,
-                                     **({"ink": "classify"} if "classify" in extra else {}),
-                                     **({"ink": "all"} if "all" in extra else {}), **more)  # fmt: skip
+                                     height_m=HEIGHT_M, floor="floor" in extra, **opts)  # fmt: skip
             row["build_s"] = time.perf_counter() - t
             row["chosen"] = res.report.figures.get("walls_chosen", walls)
             a = assess_map(res.points, res.recipe, scene, cfg)
@@ -85,6 +86,9 @@ def main() -> None:
     ap.add_argument("--user-options", action="store_true",
                     help="also the options a user would give: the walls' colour where the plan has one (the hotel), "
                          "edge binarization on the colour-coded airport")
+    ap.add_argument("--recommended", action="store_true",
+                    help="each drawing with the options docs/drawings.md recommends for its kind of plan (--ink "
+                         "classify on CAD plots, the --user-options)")
     ap.add_argument("--headings", type=int, default=2)
     args = ap.parse_args()
     found = [(n, tw) for n, tw in drawings(args.data) if args.only in n]
@@ -95,7 +99,8 @@ def main() -> None:
     t0 = time.perf_counter()
     rows = []
     for name, tw in found:
-        rows += run_one(name, tw, modes, cfg, user_options(name, tw) if args.user_options else {})
+        mine = recommended(name, tw) if args.recommended else user_options(name, tw) if args.user_options else {}
+        rows += run_one(name, tw, modes, cfg, mine)
     print(f"gap {GAP_M} m, walls 0 to {HEIGHT_M:g} m, places every {args.spacing:g} m, {args.headings} headings, "
           f"starts {cfg.drift_m} m / {cfg.drift_deg:g} deg off, pass within {cfg.max_error_m} m / "
           f"{cfg.max_error_deg:g} deg; judge {cfg.judge} (resolution {cfg.resolution_m} m, leaf {cfg.leaf_m} m)\n")
