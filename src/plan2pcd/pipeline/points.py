@@ -156,8 +156,7 @@ def drawing_walls(recipe: BuildRecipe, step: StepTimer | None = None) -> Drawing
         to_map, scale, crop = drawing_frame(recipe, info.width, info.height)
         x0, y0, x1, y1 = crop
         pre = recipe.preprocess
-        colour = pre.wall_color is not None or bool(pre.classes) or pre.binarization is Binarization.EDGES
-        image = read_drawing(drawing, colour=colour)[y0:y1, x0:x1]
+        image = read_drawing(drawing, colour=pre.reads_colour)[y0:y1, x0:x1]
     try:
         return image_walls(recipe, image, info, digest, to_map, scale, crop, step)
     except OccupancyGridImageError as exc:

@@ -24,7 +24,7 @@ from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
 from plan2pcd.geometry.vector import Stroke, VectorDrawing
 from plan2pcd.io.images import DrawingInfo, file_sha256, probe, read_drawing
 from plan2pcd.io.occupancy import occupancy_cells, read_occupancy_yaml
-from plan2pcd.modes import Binarization, DrawingKind, InkClass, InsideClass, drawing_kind
+from plan2pcd.modes import DrawingKind, InkClass, InsideClass, drawing_kind
 from plan2pcd.pipeline.walls import DrawingWalls, StepTimer
 from plan2pcd.recipe.files import crop_of, resolve_scale
 from plan2pcd.recipe.model import BuildRecipe
@@ -150,9 +150,7 @@ def scanned_pdf_page(recipe: BuildRecipe, page: PdfPage) -> tuple[npt.NDArray[np
 
     path = Path(recipe.drawing)
     rgb, dpi = read_pdf_image(path, page=recipe.source.page, dpi=recipe.scale.dpi)
-    pre = recipe.preprocess
-    colour = pre.wall_color is not None or bool(pre.classes) or pre.binarization is Binarization.EDGES
-    image = np.ascontiguousarray(rgb[:, :, ::-1]) if colour else \
+    image = np.ascontiguousarray(rgb[:, :, ::-1]) if recipe.preprocess.reads_colour else \
         np.asarray(rgb.mean(axis=2).round(), dtype=np.uint8)  # fmt: skip
     h, w = image.shape[:2]
     per_pt = _pdf_metres_per_point(recipe, page.width_pt, page.height_pt)

@@ -84,6 +84,11 @@ class Preprocess(_Section):
     occupied_inside: InsideClass = InsideClass.WALLS
     envelope_m: Annotated[float, Field(gt=0, le=100.0)] = 0.2
 
+    @property
+    def reads_colour(self) -> bool:
+        """Whether the drawing is read in colour (a wall colour, class colours or edges), else in grey."""
+        return self.wall_color is not None or bool(self.classes) or self.binarization is Binarization.EDGES
+
     @field_validator("wall_color", mode="before")
     @classmethod
     def _colour_text(cls, v: Any) -> Any:
