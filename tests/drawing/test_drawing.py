@@ -199,7 +199,7 @@ def test_edge_binarization_in_wall_mask_and_its_errors() -> None:
         wall_mask(np.full((20, 20, 3), 200, dtype=np.uint8), Preprocess(binarization=Binarization.EDGES))
     with pytest.raises(ParameterError, match="edge step must be 1 to 255"):
         colour_edges(img, 0)
-    with pytest.raises(ValueError, match="a threshold and --invert go"):
+    with pytest.raises(ValueError, match="not a threshold and --invert"):
         Preprocess(binarization=Binarization.EDGES, threshold=100, invert=True)
 
 

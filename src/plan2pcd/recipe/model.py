@@ -122,9 +122,9 @@ class Preprocess(_Section):
                                             ("a wall colour", self.wall_color is not None),
                                             ("--scanned", self.scanned)] if on]  # fmt: skip
             if given:
-                raise ValueError(f"edge binarization takes the borders where the colour changes (--edge-step); "
-                                 f"{' and '.join(given)} go(es) with a grey threshold: expected otsu, fixed or "
-                                 "adaptive binarization with them")  # fmt: skip
+                raise ValueError(f"edge binarization takes the borders where the colour changes (--edge-step), "
+                                 f"not {' and '.join(given)}: expected those with otsu, fixed or adaptive "
+                                 "binarization")  # fmt: skip
         if self.block_size_px % 2 == 0:
             raise ValueError(f"block_size_px must be odd, got {self.block_size_px}")
         if self.wall_color is not None and not all(0 <= c <= 255 for c in self.wall_color):
@@ -356,7 +356,7 @@ class BuildRecipe(_Section):
         self.scale.check_for(kind)
         if self.preprocess.occupied_inside is not InsideClass.WALLS and kind is not DrawingKind.OCCUPANCY:
             raise ValueError(f"--occupied-inside {self.preprocess.occupied_inside.value} goes with an occupancy map "
-                             f"(its map.yaml), not a {kind.value} drawing: a drawing's classes come from --ink "
+                             f"(its map.yaml), not with a drawing ({kind.value}): a drawing's classes come from --ink "
                              "classify or --class NAME=#RRGGBB")  # fmt: skip
         return self
 
