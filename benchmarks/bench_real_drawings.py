@@ -214,6 +214,7 @@ def main() -> None:
     ap.add_argument("--binarization", choices=[b.value for b in Binarization], default=None,
                     help="how ink is told from paper (default: build_map's, Otsu; edges: where the colour changes)")
     ap.add_argument("--min-area", type=int, default=None, help="drop ink components under this many pixels")
+    ap.add_argument("--edge-step", type=int, default=None, help="with --binarization edges: the colour step (1-255)")
     ap.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_M, help="metres (default 0.25)")
     ap.add_argument("--data", type=Path, default=DATA, help="the shared data folder (default ../shared/data)")
     ap.add_argument("--only", default=None, help="only drawings whose name contains this text")
@@ -242,6 +243,8 @@ def main() -> None:
         extra["binarization"] = args.binarization
     if args.min_area is not None:
         extra["min_area_px"] = args.min_area
+    if args.edge_step is not None:
+        extra["edge_step"] = args.edge_step
     found = [(n, tw) for n, tw in drawings(args.data) if args.only is None or args.only in n]
     log(f"{len(found)} drawings; walls={args.walls}, ink={args.ink}, gap {GAP_M} m, tolerance {args.tolerance} m; "
         "warming up")
@@ -284,6 +287,7 @@ def main() -> None:
     partial = " (partial surveys accepted)" if args.accept_partial else ""
     scanned = ", scanned" if args.scanned else ""
     edges = f", binarization {args.binarization}" if args.binarization else ""
+    edges += f", edge step {args.edge_step}" if args.edge_step else ""
     edges += f", min area {args.min_area} px" if args.min_area else ""
     print(f"walls={args.walls}{partial}, ink={args.ink}{scanned}{edges}, gap {GAP_M} m, scale from the drawing's data, "
           "every other option at its "
