@@ -28,7 +28,7 @@ meshes in centimetres, and a Nav2 map, ``maps/005/map.yaml`` with the image it n
 from its outer walls) as machines, up to the machine height.
 
 Run: ``.venv/bin/python benchmarks/bench_warehouse.py [--data DIR] [--aligned] [--height M] [--floor-z Z]
-[--occupied-inside CLASS]`` (needs ``plan2pcd[gazebo]``).
+[--occupied-inside CLASS [--envelope-depth M]]`` (needs ``plan2pcd[gazebo]``).
 """
 
 from __future__ import annotations
@@ -212,6 +212,8 @@ def main() -> None:
     ap.add_argument("--occupied-inside", choices=[c.value for c in InsideClass], default=None,
                     help="the maps built from map.yaml: the class of the occupied cells inside the building "
                          "(default: build_map's, walls; machines stand to --machine-height, 2 m)")
+    ap.add_argument("--envelope-depth", type=float, default=None,
+                    help="with --occupied-inside: the outer walls' depth (m; default build_map's, 0.2)")
     args = ap.parse_args()
     data: Path = args.data
     world_path = data / "worlds" / "no_roof_small_warehouse.world"
@@ -278,7 +280,8 @@ def main() -> None:
                 ("image", image, {"metres_per_pixel": res, "origin_px": (ox, oy), "rotate_deg": deg,
                                   "threshold": threshold, "ink": "all"}),
                 ("map.yaml", source, {} if args.occupied_inside is None else
-                 {"occupied_inside": args.occupied_inside}),
+                 {"occupied_inside": args.occupied_inside,
+                  **({} if args.envelope_depth is None else {"envelope_m": args.envelope_depth})}),
             ]  # fmt: skip
             for read, drawing, read_opts in inputs:
                 if args.occupied_inside is not None and read == "image":
