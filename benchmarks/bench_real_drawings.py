@@ -11,7 +11,7 @@ tolerance of a traced wall) and recall (share of traced wall length within the t
 
 Run: ``.venv/bin/python benchmarks/bench_real_drawings.py [--walls fill|outline|faces|survey|auto] [--ink all|classify]
 [--scanned] [--json]`` (by default ``--walls fill --ink all``, the paper's method, the figures before any work on
-wall finding; ``--ink classify``, build_map's default, keeps only the ink told apart as walls and columns)
+wall finding, and build_map's default ink; ``--ink classify`` keeps only the ink told apart as walls and columns)
 (``--walls survey`` needs Open3D; ``--accept-partial`` builds the surveys that cover too little of the building
 instead of refusing them). Progress goes to stderr; the table (or JSON) to stdout.
 """
@@ -208,8 +208,8 @@ def main() -> None:
     ap.add_argument("--walls", choices=[m.value for m in WallMode], default="fill",
                     help="wall mode (default fill)")
     ap.add_argument("--ink", choices=["all", "classify"], default="all",
-                    help="all: every pixel of ink is wall (this script's default, as the paper's method; build_map's "
-                         "is classify); classify: only walls and columns")
+                    help="all: every pixel of ink is wall (the default, build_map's too, as the paper's method); "
+                         "classify: only walls and columns")
     ap.add_argument("--scanned", action="store_true", help="build with --scanned (paper light evened out)")
     ap.add_argument("--binarization", choices=[b.value for b in Binarization], default=None,
                     help="how ink is told from paper (default: build_map's, Otsu; edges: where the colour changes)")
