@@ -106,3 +106,50 @@ def test_a_step_timed_twice_counts_both_times(monkeypatch: pytest.MonkeyPatch) -
         with timer(name):
             pass
     assert timer.timings_s == {"sample": 3.0, "write": 0.5}
+
+
+def test_survey_points_lie_on_the_inks_faces_not_on_its_cells(tmp_path: Path) -> None:
+    """The survey casts its rays at 5 cm cells, solid where any pixel is ink, whose faces stand up to a cell in
+    front of the ink; the points are carried on along the rays to the ink's own faces."""
+    mpp = 0.01  # cells of 5 px; the walls' inner faces 13 px from the edges, 2 px behind the cells' faces at 15
+    draw_walls(tmp_path / "room.png", (500, 300), [(0, 0, 500, 13), (0, 287, 500, 300), (0, 13, 13, 287),
+                                                   (487, 13, 500, 287)])  # fmt: skip
+    res = build_map(tmp_path / "room.png", metres_per_pixel=mpp, gap_m=0.2, height_m=2.0, walls="survey")
+    pts = res.points[res.points[:, 2] > 0.3]
+    mid_x, mid_y = np.abs(pts[:, 0] - 2.5) < 2.0, np.abs(pts[:, 1] - 1.5) < 1.0
+    for on_wall, axis, face in ((pts[:, 0] < 0.5, 0, 0.13), (pts[:, 0] > 4.5, 0, 4.87),
+                                (pts[:, 1] < 0.5, 1, 0.13), (pts[:, 1] > 2.5, 1, 2.87)):  # fmt: skip
+        sel = on_wall & (mid_y if axis == 0 else mid_x)
+        assert sel.sum() > 20
+        np.testing.assert_allclose(pts[sel, axis], face, atol=1e-3)
+
+
+def test_ink_faces_carry_a_hit_along_its_ray_to_the_first_ink_pixel() -> None:
+    from plan2pcd.drawing.survey import InkFaces
+    from plan2pcd.geometry.calibration import PixelToMap
+
+    ink = np.zeros((40, 40), dtype=np.uint8)
+    ink[:, 13] = 1  # a line one pixel wide, 3 px behind the face of the 5 px cells at u = 10
+    np.fill_diagonal(ink[20:, 20:], 1)  # a diagonal line of pixels (u = v from 20)
+    to_map = PixelToMap(1.0, (0.0, 40.0))  # a metre a pixel, y up
+    faces = InkFaces(ink, 5.0, to_map, (0, 0), 0.0)
+    sensor = np.array([2.0, 40.0 - 12.0, 1.0])  # pixel (2, 12)
+    hits_uv = np.array([[10.0, 14.0], [10.0, 10.0], [10.0, 12.0]])  # on the cell face, rays at angles and level
+    hits = np.column_stack([to_map.apply(hits_uv), [1.0, 1.5, 0.5]])
+    moved = faces.move(hits, sensor)
+    uv = to_map.inverse(moved[:, :2])
+    # along each ray from (2, 12) through the hit, to where it crosses u = 13 (the line's near edge)
+    for (u, v), (_, hv), z, hz in zip(uv, hits_uv, moved[:, 2], hits[:, 2], strict=True):
+        assert u == pytest.approx(13.0) and v == pytest.approx(12 + (hv - 12) * 11 / 8)
+        assert z == pytest.approx(1.0 + (hz - 1.0) * 11 / 8)  # on along the ray in height too
+    floor = np.array([[*to_map.apply(np.array([[10.0, 14.0]]))[0], 0.0]])  # on the floor: stays
+    np.testing.assert_array_equal(faces.move(floor, sensor), floor)
+    off_face = np.array([[*to_map.apply(np.array([[11.3, 14.0]]))[0], 1.0]])  # not on a cell's face: stays
+    np.testing.assert_array_equal(faces.move(off_face, sensor), off_face)
+    # a ray straight down the sheet (v grows) from (30, 20) meets the diagonal's pixel (30, 30)
+    diag_sensor = np.array([30.0, 40.0 - 20.0, 1.0])
+    hit = np.array([[*to_map.apply(np.array([[30.0, 25.0]]))[0], 1.0]])  # on the face v = 25, straight down
+    u, v = to_map.inverse(faces.move(hit, diag_sensor)[:, :2])[0]
+    assert (u, v) == pytest.approx((30.0, 30.0))  # entered at its top edge
+    wide = np.array([[*to_map.apply(np.array([[35.0, 10.0]]))[0], 1.0]])  # no ink within two cells: stays
+    np.testing.assert_allclose(faces.move(wide, np.array([38.0, 40.0 - 10.0, 1.0])), wide)

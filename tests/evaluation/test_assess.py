@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from plan2pcd import build_map
+from plan2pcd.drawing.survey import InkFaces
 from plan2pcd.errors import OutputError, ParameterError
 from plan2pcd.evaluation.assess import AssessConfig, Cell, assess_map, write_assessment
 from tests.helpers import draw_walls
@@ -55,6 +57,8 @@ def test_room_passes_corridor_is_weak_along_its_length(site: tuple[Path, object]
     assert np.median([min(c.ellipse_m[2], 180 - c.ellipse_m[2]) for c in along]) < 10
     for c in corridor:  # each corridor cell fails, or shows its weak direction along the corridor
         assert not a.localizes(c) or (_ratio(c) > 1.8 and min(c.ellipse_m[2], 180 - c.ellipse_m[2]) < 20), c
+    # a cell where no start passed has no ellipse (NaN), which the files must write as null
+    a.cells[0] = dataclasses.replace(a.cells[0], passes=0, ellipse_m=(math.nan, math.nan, math.nan))
     files = write_assessment(tmp_path / "out", a, res.recipe)  # type: ignore[attr-defined]
     assert [p.name for p in files] == ["heatmap.png", "cells.csv", "cells.geojson", "summary.json"]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -202,4 +206,12 @@ def test_an_occupancy_maps_building_has_its_surfaces_at_the_cells_centres(tmp_pa
     assert sum(c.passes for c in a.cells) >= 0.85 * sum(c.starts for c in a.cells) and a.figures["places"] >= 4
     cv2.imwrite(str(tmp_path / "room.png"), img)
     drawn = build_map(tmp_path / "room.png", metres_per_pixel=res_m, threshold=100, gap_m=0.2, walls="survey")
-    assert drawing_floor(drawn.recipe, 2.0, 0.5)[3] is None  # a drawing's ink reaches to its walls' faces
+    # a drawing's surfaces are its ink's faces: here, with cells of one pixel, its boxes' faces (column 6's west
+    # edge, 0.6 m from the drawing's left edge, where its map frame starts)
+    _, model, _, surface = drawing_floor(drawn.recipe, 2.0, 0.5)
+    assert isinstance(surface, InkFaces)
+    scan = Raycaster(model, revised(VLP16, range_noise_m=0.0)).scan(truth, np.random.default_rng(0),
+                                                                   moved=surface.move) + truth[:3, 3]  # fmt: skip
+    west = (scan[:, 0] < 1.0) & (scan[:, 2] > 0.2) & (np.abs(scan[:, 1] - 3.0) < 1.0)
+    assert west.sum() > 20
+    np.testing.assert_allclose(scan[west, 0], 0.6, atol=1e-4)

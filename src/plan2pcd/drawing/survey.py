@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import cv2
+import numba
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
@@ -243,10 +244,95 @@ class CellCentres:
     offset: tuple[int, int]
     z_floor_m: float
 
-    def move(self, hits: FloatArray) -> FloatArray:
-        """Map points: those hit on the boxes' vertical faces moved half a pixel into their cells."""
+    def move(self, hits: FloatArray, sensor: FloatArray | None = None) -> FloatArray:
+        """Map points: those hit on the boxes' vertical faces moved half a pixel into their cells (``sensor``, where
+        the rays came from, is not needed)."""
         origin = np.asarray(self.offset, dtype=np.float64)
         return _into_cells(hits, self.grid, self.cell, self.to_map, origin, self.z_floor_m)
+
+
+@dataclass(frozen=True)
+class InkFaces:
+    """Where a drawing's surfaces lie: on the faces of its ink, within the cells of the model rays are cast at.
+
+    The model's cells are ``cell`` pixels (``MODEL_CELL_M``), and a cell is solid when any of its pixels is ink,
+    so its boxes' faces stand up to a cell in front of the ink's: half a cell (2.5 cm) on average, every wall of a
+    room that much nearer. A hit on a box's vertical face is carried on along its ray, over the drawing's pixels
+    (``ink``: 1 where any class's ink is, from the pixel ``offset``), to the first ink pixel; a ray that meets no
+    ink within two cells keeps its hit (ink in a corner of the cell the ray only grazes)."""
+
+    ink: npt.NDArray[np.uint8]
+    cell: float
+    to_map: PixelToMap
+    offset: tuple[int, int]
+    z_floor_m: float
+
+    def move(self, hits: FloatArray, sensor: FloatArray) -> FloatArray:
+        """Map points: the hits of rays from ``sensor`` (x, y, z) on the boxes' vertical faces carried on along their
+        rays onto the ink."""
+        out = hits.copy()
+        walls = np.flatnonzero(hits[:, 2] > self.z_floor_m + 1e-6)
+        if len(walls) == 0:
+            return out
+        origin = np.asarray(self.offset, dtype=np.float64)
+        uv = self.to_map.inverse(hits[walls, :2]) - origin  # pixels of the ink
+        g = uv / self.cell
+        on_face = (np.abs(g - np.round(g)) * self.cell < 0.01).any(axis=1)
+        if not on_face.any():
+            return out
+        idx = walls[on_face]
+        uv = uv[on_face]
+        from_uv = self.to_map.inverse(np.asarray(sensor, dtype=np.float64)[None, :2])[0] - origin
+        ray = uv - from_uv
+        norm = np.linalg.norm(ray, axis=1)
+        ray /= np.where(norm > 0, norm, 1.0)[:, None]
+        moved = np.empty_like(uv)
+        _onto_ink(self.ink, np.ascontiguousarray(uv), np.ascontiguousarray(ray), 2.0 * self.cell, moved)
+        xy = self.to_map.apply(moved + origin)
+        # on along the ray in 3D too: its height changes with the way it went on
+        rel = hits[idx] - np.asarray(sensor, dtype=np.float64)
+        flat = np.hypot(rel[:, 0], rel[:, 1])
+        went = np.hypot(*(xy - hits[idx, :2]).T)
+        out[idx, 2] += went * np.divide(rel[:, 2], flat, out=np.zeros(len(idx)), where=flat > 0)
+        out[idx, :2] = xy
+        return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _onto_ink(ink: npt.NDArray[np.uint8], uv: FloatArray, ray: FloatArray, reach: float, out: FloatArray) -> None:
+    # Each point carried along its ray from pixel to pixel, through every pixel the ray crosses (Amanatides and
+    # Woo's grid walk), to where it enters the first ink pixel.
+    h, w = ink.shape
+    for i in range(len(uv)):
+        u, v, du, dv = uv[i, 0], uv[i, 1], ray[i, 0], ray[i, 1]
+        out[i, 0], out[i, 1] = u, v
+        x, y = int(np.floor(u)), int(np.floor(v))
+        step_x, step_y = (1 if du > 0 else -1), (1 if dv > 0 else -1)
+        next_x = ((x + 1 if du > 0 else x) - u) / du if du != 0.0 else np.inf  # the ray's t at the next column
+        next_y = ((y + 1 if dv > 0 else y) - v) / dv if dv != 0.0 else np.inf
+        dx = 1.0 / abs(du) if du != 0.0 else np.inf
+        dy = 1.0 / abs(dv) if dv != 0.0 else np.inf
+        t = 0.0
+        while t <= reach:
+            if 0 <= x < w and 0 <= y < h and ink[y, x]:
+                out[i, 0], out[i, 1] = u + du * t, v + dv * t
+                break
+            if next_x < next_y:
+                t, next_x, x = next_x, next_x + dx, x + step_x
+            else:
+                t, next_y, y = next_y, next_y + dy, y + step_y
+
+
+Surfaces = CellCentres | InkFaces  # where a model's surfaces lie when not on its boxes' faces
+
+
+def ink_faces(mask: npt.NDArray[np.uint8], parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]], cell: float,
+              to_map: PixelToMap, offset: tuple[int, int], z_floor_m: float) -> InkFaces:
+    """The :class:`InkFaces` of the model :func:`wall_model` makes of ``mask`` and ``parts``."""
+    ink = mask
+    for part, _ in parts:
+        ink = np.maximum(ink, part)
+    return InkFaces(np.ascontiguousarray(ink, dtype=np.uint8), cell, to_map, offset, z_floor_m)
 
 
 def _into_cells(hits: FloatArray, occ: FloatArray, cell: float, to_map: PixelToMap, origin: FloatArray,
@@ -284,7 +370,8 @@ def survey_points(
 
     ``cell_centred``: the mask is an occupancy grid, whose cell is occupied where a beam ended in it, so that the
     surface lies at the cells' centres on average rather than at their edges (as ink drawn to a wall's faces
-    does): the hits on the model's faces are moved half a pixel into their cells."""
+    does): the hits on the model's faces are moved half a pixel into their cells. Otherwise, without
+    ``triangles``, the hits on the faces of the ink's cells are carried on to the ink (:class:`InkFaces`)."""
     s, e = recipe.sampling, recipe.extrusion
     layers, occ, cell_px = model_grid(mask, to_map, e.z_min_m, e.height_m, parts)
     cell = float(cell_px)
@@ -300,10 +387,13 @@ def survey_points(
         raise SurveyNotTried(f"it would cast from {len(xy):,} poses, more than the {max_poses:,} that keep a build in "
                              "seconds")  # fmt: skip
     size = (mask.shape[1], mask.shape[0])
+    onto_ink = None
     if triangles is not None:
         v, f = with_slabs(triangles, to_map, offset, size, e.z_min_m, e.ceiling_m)
     else:
         v, f = _layer_mesh(layers, cell_px, to_map, offset, size, e.z_min_m, e.ceiling_m)
+        if not cell_centred:
+            onto_ink = ink_faces(mask, parts, cell, to_map, offset, e.z_min_m).move
     lidar = revised(load_lidar(s.survey_lidar), range_noise_m=0.0)
     rc = Raycaster((v, f), lidar)
     z = e.z_min_m + s.survey_height_m
@@ -315,7 +405,7 @@ def survey_points(
     hit_cells = np.zeros(occ.shape, dtype=np.uint8)
     h, w = occ.shape
     origin = np.asarray(offset, dtype=np.float64)
-    for (x, y), (scan, _) in zip(xy, rc.scans(poses, rng), strict=True):
+    for (x, y), (scan, _) in zip(xy, rc.scans(poses, rng, moved=onto_ink), strict=True):
         pts = scan.astype(np.float64)
         pts += (x, y, z)  # the pose is a translation: the same numbers as transforming by its matrix
         kept.append(pts[pts[:, 2] <= e.height_m + 1e-6])  # nothing above the walls (no ceiling: nothing there)

@@ -45,7 +45,7 @@ from plan2pcd.errors import InputError, ParameterError
 from plan2pcd.geometry.transforms import matrix_from_xyzrpy, pose_error
 
 if TYPE_CHECKING:
-    from plan2pcd.drawing.survey import CellCentres
+    from plan2pcd.drawing.survey import Surfaces
     from plan2pcd.recipe.model import BuildRecipe
     from plan2pcd.simulation.scene import Scene
 
@@ -230,7 +230,7 @@ def floor_places(recipe: BuildRecipe, spacing_m: float, clearance_m: float) -> t
 
 
 def drawing_floor(recipe: BuildRecipe, spacing_m: float,
-                  clearance_m: float) -> tuple[FloatArray, Model, Floor, CellCentres | None]:  # fmt: skip
+                  clearance_m: float) -> tuple[FloatArray, Model, Floor, Surfaces | None]:  # fmt: skip
     """:func:`floor_places`, the drawing's walls as the heat map's background, and where the model's surfaces lie
     when not on its faces (an occupancy map's, at its cells' centres: the simulated scans' hits move there)."""
     from plan2pcd.drawing.survey import survey_poses
@@ -283,7 +283,7 @@ def scene_floor(scene: Scene, spacing_m: float, clearance_m: float, close_m: flo
 
 def assess_cells(map_points: FloatArray, model: Model | Scene, xy: FloatArray, config: AssessConfig,
                  indices: Sequence[int], threads: int = 0, progress: Callable[[int], None] | None = None,
-                 surface: CellCentres | None = None) -> list[Cell]:  # fmt: skip
+                 surface: Surfaces | None = None) -> list[Cell]:  # fmt: skip
     """The cells ``indices`` of the places ``xy``: their scans simulated in ``model``, aligned to the map (NDT's
     score on ``threads`` threads, 0: all cores; the result does not depend on it). ``progress`` is called with
     the number of cells done after each. ``surface``: where the model's surfaces lie when not on its faces (the
@@ -498,7 +498,7 @@ def dask_client(scheduler: str) -> Iterator[Any]:
 
 def _distributed(pts: FloatArray, model: Model | Scene, xy: FloatArray, cfg: AssessConfig, idx: list[int],
                  scheduler: str, chunks: int | None, progress: Callable[[int, int], None] | None = None,
-                 surface: CellCentres | None = None) -> list[Cell]:  # fmt: skip
+                 surface: Surfaces | None = None) -> list[Cell]:  # fmt: skip
     """The cells computed by Dask workers, in chunks of places; results in the order of the places."""
     from distributed import as_completed
 

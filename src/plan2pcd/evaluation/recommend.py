@@ -20,7 +20,7 @@ from plan2pcd.geometry.transforms import matrix_from_xyzrpy, pose_error
 from plan2pcd.localization.config import NdtConfig
 from plan2pcd.localization.matcher import NdtMatcher
 from plan2pcd.pipeline.build import build_map
-from plan2pcd.pipeline.points import building_model, drawing_walls
+from plan2pcd.pipeline.points import building_model, building_surface, drawing_walls
 from plan2pcd.simulation.lidar import VLP16
 from plan2pcd.simulation.raycast import Raycaster
 from plan2pcd.validation import revised
@@ -78,12 +78,14 @@ def recommend_gap(recipe: BuildRecipe, scene: Scene | None = None, gaps: tuple[f
     rng = np.random.default_rng(seed)
     probe = drawing_walls(recipe)  # the drawing's own walls: the building when no scene is given
     offset = (probe.crop_px[0], probe.crop_px[1])
+    moved = None
     if scene is not None:
         rc = Raycaster(scene, VLP16)
         xy = np.array([p[:2] for p in scene.test_points.values()]) if scene.test_points else None
     else:  # windows, furniture and machines at their own heights, as the survey models the drawing
-        v, f, _, _ = building_model(probe, recipe)
+        v, f, grid, cell_px = building_model(probe, recipe)
         rc = Raycaster((v, f), VLP16)
+        moved = building_surface(probe, recipe, grid, cell_px).move  # the hits where the surfaces lie
         xy = None
     if xy is None or len(xy) == 0:
 
@@ -94,7 +96,7 @@ def recommend_gap(recipe: BuildRecipe, scene: Scene | None = None, gaps: tuple[f
             raise ParameterError("no free space inside the building to place test scans in")
         xy = cand[rng.choice(len(cand), size=min(places, len(cand)), replace=False)]
     poses = [matrix_from_xyzrpy(x, y, VLP16.mount_height_m, 0, 0, rng.uniform(-math.pi, math.pi)) for x, y in xy]
-    scans = [rc.scan(t, rng) for t in poses]
+    scans = [rc.scan(t, rng, moved=moved) for t in poses]
     offsets = []
     for _ in poses:
         dx, dy = rng.normal(0, 0.3, 2)

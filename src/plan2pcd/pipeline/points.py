@@ -21,7 +21,16 @@ from plan2pcd.drawing.colours import all_ink_classes, colour_labels, with_colour
 from plan2pcd.drawing.extrude import building_inside, extrude, facing_inside, interior_cells, levels_in, z_levels
 from plan2pcd.drawing.sampling import CellSamples, cell_links, jitter, upsample_links, voxel_grid_2d
 from plan2pcd.drawing.scanned import MIN_SKEW_DEG, estimate_skew, find_sheet_layout
-from plan2pcd.drawing.survey import CellCentres, SurveyNotTried, SurveyResult, Triangles, survey_points, wall_model
+from plan2pcd.drawing.survey import (
+    CellCentres,
+    Surfaces,
+    SurveyNotTried,
+    SurveyResult,
+    Triangles,
+    ink_faces,
+    survey_points,
+    wall_model,
+)
 from plan2pcd.drawing.vectors import sample_strokes, stroke_triangles
 from plan2pcd.errors import DrawingError, OccupancyGridImageError
 from plan2pcd.geometry.calibration import PixelToMap, ScaleResult
@@ -528,13 +537,15 @@ def building_model(walls: DrawingWalls, recipe: BuildRecipe) -> tuple[FloatArray
                       ext.z_min_m, ext.height_m, ext.ceiling_m, _survey_parts(walls, ext))  # fmt: skip
 
 
-def building_surface(walls: DrawingWalls, recipe: BuildRecipe, grid: FloatArray, cell: float) -> CellCentres | None:
-    """Where the surfaces of :func:`building_model` (its ``grid`` of ``cell`` pixels) lie, when they are not its
-    boxes' faces: an occupancy map's at its occupied cells' centres, as its survey puts them (None: a drawing's
-    ink reaches to the walls' faces)."""
+def building_surface(walls: DrawingWalls, recipe: BuildRecipe, grid: FloatArray, cell: float) -> Surfaces:
+    """Where the surfaces of :func:`building_model` (its ``grid`` of ``cell`` pixels) lie, as the survey puts them:
+    an occupancy map's at its occupied cells' centres; a drawing's on its ink, within the cells."""
+    offset = (walls.crop_px[0], walls.crop_px[1])
+    z0 = recipe.extrusion.z_min_m
     if walls.free_mask is None:
-        return None
-    return CellCentres(grid, cell, walls.pixel_to_map, (walls.crop_px[0], walls.crop_px[1]), recipe.extrusion.z_min_m)
+        return ink_faces(_survey_mask(walls, recipe), _survey_parts(walls, recipe.extrusion), cell, walls.pixel_to_map,
+                         offset, z0)  # fmt: skip
+    return CellCentres(grid, cell, walls.pixel_to_map, offset, z0)
 
 
 def _survey_parts(walls: DrawingWalls, ext: Extrusion) -> list[tuple[Mask, Spans]]:

@@ -34,12 +34,13 @@ class Raycaster:
 
     def scans(
         self, T_map_sensors: Sequence[FloatArray], rng: np.random.Generator, batch: int = 16,
-        moved: Callable[[FloatArray], FloatArray] | None = None,
+        moved: Callable[[FloatArray, FloatArray], FloatArray] | None = None,
     ) -> Iterator[tuple[npt.NDArray[np.float32], npt.NDArray[np.uint16]]]:
         """For each ``T_map_sensor``, the scan's points in the sensor frame (float32) and their rings.
 
-        ``moved`` takes the hits (map frame, before the range noise) to where the surfaces they stand for lie (an
-        occupancy map's, behind the faces of its cells' boxes); the noise is then added along each ray."""  # fmt: skip
+        ``moved(hits, sensor)`` takes the hits (map frame, before the range noise) of rays cast from ``sensor``
+        (x, y, z) to where the surfaces they stand for lie (an occupancy map's, behind the faces of its cells'
+        boxes; a drawing's, on its ink within them); the noise is then added along each ray."""  # fmt: skip
         d = self._d32
         n = len(d)
         lo, hi = np.float32(self.lidar.min_range_m), np.float32(self.lidar.max_range_m)
@@ -70,10 +71,10 @@ class Raycaster:
                         continue
                     T = chunks[i][k]
                     rot, at = T[:3, :3], T[:3, 3]
-                    surface = (moved((d[idx] * r[idx, None]).astype(np.float64) @ rot.T + at) - at) @ rot
+                    surface = (moved((d[idx] * r[idx, None]).astype(np.float64) @ rot.T + at, at) - at) @ rot
                     yield (surface + d[idx] * noise[:, None]).astype(np.float32), self.rings[idx]
 
     def scan(self, T_map_sensor: FloatArray, rng: np.random.Generator,
-             moved: Callable[[FloatArray], FloatArray] | None = None) -> FloatArray:  # fmt: skip
+             moved: Callable[[FloatArray, FloatArray], FloatArray] | None = None) -> FloatArray:  # fmt: skip
         """One scan's points in the sensor frame (float64); ``moved`` as :meth:`scans` takes it."""
         return np.asarray(next(self.scans([T_map_sensor], rng, moved=moved))[0], dtype=np.float64)
