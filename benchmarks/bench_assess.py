@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from plan2pcd import build_map
-from plan2pcd.evaluation.assess import AssessConfig, assess_cells, assess_map, floor_places
+from plan2pcd.evaluation.assess import AssessConfig, assess_cells, assess_map, drawing_floor
 from plan2pcd.recipe.model import load_recipe
 from plan2pcd.sample import write_sample
 
@@ -40,14 +40,14 @@ def main() -> None:
 def run(res: Any, workers: int, cfg: AssessConfig) -> None:
     from distributed import LocalCluster
 
-    xy, model = floor_places(res.recipe, cfg.spacing_m, cfg.clearance_m)
+    xy, model, _, surface = drawing_floor(res.recipe, cfg.spacing_m, cfg.clearance_m)  # as assess_map casts
     starts = len(xy) * cfg.headings * cfg.trials
     print(f"factory survey map: {len(res.points):,} points; {len(xy)} places every {cfg.spacing_m:g} m, "
           f"{starts:,} starts; judge {cfg.judge}")  # fmt: skip
     times = {}
     for threads in (1, 0):
         t0 = time.perf_counter()
-        cells = assess_cells(res.points, model, xy, cfg, list(range(len(xy))), threads)
+        cells = assess_cells(res.points, model, xy, cfg, list(range(len(xy))), threads, surface=surface)
         times[threads] = time.perf_counter() - t0
     print(f"one process, one thread:  {times[1]:.1f} s ({times[1] / starts * 1e3:.1f} ms per start; reference)")
     print(f"one process, all cores:   {times[0]:.1f} s ({times[1] / times[0]:.2f} x the reference)")
