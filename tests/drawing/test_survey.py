@@ -153,3 +153,9 @@ def test_ink_faces_carry_a_hit_along_its_ray_to_the_first_ink_pixel() -> None:
     assert (u, v) == pytest.approx((30.0, 30.0))  # entered at its top edge
     wide = np.array([[*to_map.apply(np.array([[35.0, 10.0]]))[0], 1.0]])  # no ink within two cells: stays
     np.testing.assert_allclose(faces.move(wide, np.array([38.0, 40.0 - 10.0, 1.0])), wide)
+    # the same rays on a drawing turned by 30 degrees in the map (--rotate): the same pixels
+    turned = PixelToMap(1.0, (0.0, 40.0), rotate_deg=30.0)
+    faces = InkFaces(ink, 5.0, turned, (0, 0), 0.0)
+    start = np.array([*turned.apply(np.array([[2.0, 12.0]]))[0], 1.0])
+    moved = faces.move(np.column_stack([turned.apply(hits_uv), hits[:, 2]]), start)
+    np.testing.assert_allclose(turned.inverse(moved[:, :2]), uv, atol=1e-9)

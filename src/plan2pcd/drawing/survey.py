@@ -8,6 +8,7 @@ on a grid of poses in the building's free space, and the points its rays hit are
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -270,57 +271,70 @@ class InkFaces:
     def move(self, hits: FloatArray, sensor: FloatArray) -> FloatArray:
         """Map points: the hits of rays from ``sensor`` (x, y, z) on the boxes' vertical faces carried on along their
         rays onto the ink."""
-        out = hits.copy()
-        walls = np.flatnonzero(hits[:, 2] > self.z_floor_m + 1e-6)
-        if len(walls) == 0:
-            return out
-        origin = np.asarray(self.offset, dtype=np.float64)
-        uv = self.to_map.inverse(hits[walls, :2]) - origin  # pixels of the ink
-        g = uv / self.cell
-        on_face = (np.abs(g - np.round(g)) * self.cell < 0.01).any(axis=1)
-        if not on_face.any():
-            return out
-        idx = walls[on_face]
-        uv = uv[on_face]
-        from_uv = self.to_map.inverse(np.asarray(sensor, dtype=np.float64)[None, :2])[0] - origin
-        ray = uv - from_uv
-        norm = np.linalg.norm(ray, axis=1)
-        ray /= np.where(norm > 0, norm, 1.0)[:, None]
-        moved = np.empty_like(uv)
-        _onto_ink(self.ink, np.ascontiguousarray(uv), np.ascontiguousarray(ray), 2.0 * self.cell, moved)
-        xy = self.to_map.apply(moved + origin)
-        # on along the ray in 3D too: its height changes with the way it went on
-        rel = hits[idx] - np.asarray(sensor, dtype=np.float64)
-        flat = np.hypot(rel[:, 0], rel[:, 1])
-        went = np.hypot(*(xy - hits[idx, :2]).T)
-        out[idx, 2] += went * np.divide(rel[:, 2], flat, out=np.zeros(len(idx)), where=flat > 0)
-        out[idx, :2] = xy
+        out = np.empty_like(hits, dtype=np.float64)
+        t = self.to_map
+        a = math.radians(t.rotate_deg)
+        _carry_onto_ink(np.ascontiguousarray(hits, dtype=np.float64), np.asarray(sensor, dtype=np.float64), self.ink,
+                        float(self.cell), t.metres_per_pixel, float(t.origin_px[0]), float(t.origin_px[1]),
+                        math.cos(a), math.sin(a), bool(t.rotate_deg), float(self.offset[0]), float(self.offset[1]),
+                        self.z_floor_m + 1e-6, out)  # fmt: skip
         return out
 
 
 @numba.njit(cache=True, nogil=True)
-def _onto_ink(ink: npt.NDArray[np.uint8], uv: FloatArray, ray: FloatArray, reach: float, out: FloatArray) -> None:
-    # Each point carried along its ray from pixel to pixel, through every pixel the ray crosses (Amanatides and
-    # Woo's grid walk), to where it enters the first ink pixel.
+def _carry_onto_ink(hits: FloatArray, sensor: FloatArray, ink: npt.NDArray[np.uint8], cell: float, mpp: float,
+                    ox: float, oy: float, cos_a: float, sin_a: float, rotated: bool, off_u: float, off_v: float,
+                    z_floor: float, out: FloatArray) -> None:  # fmt: skip
+    # One pass over the hits, in the drawing's pixels (PixelToMap's inverse and apply, written out): a hit above
+    # the floor that lies on a cell's face (within a hundredth of a pixel of a cell boundary) is carried on along
+    # its ray from pixel to pixel, through every pixel the ray crosses (Amanatides and Woo's grid walk), to where it
+    # enters the first ink pixel, at most two cells on; its height goes on along the ray too.
     h, w = ink.shape
-    for i in range(len(uv)):
-        u, v, du, dv = uv[i, 0], uv[i, 1], ray[i, 0], ray[i, 1]
-        out[i, 0], out[i, 1] = u, v
-        x, y = int(np.floor(u)), int(np.floor(v))
+    reach = 2.0 * cell
+    sx, sy = sensor[0], sensor[1]
+    if rotated:
+        sx, sy = sensor[0] * cos_a + sensor[1] * sin_a, -sensor[0] * sin_a + sensor[1] * cos_a
+    su, sv = sx / mpp + ox - off_u, oy - sy / mpp - off_v
+    for i in range(len(hits)):
+        x, y, z = hits[i, 0], hits[i, 1], hits[i, 2]
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
+        if z <= z_floor:
+            continue
+        px, py = x, y
+        if rotated:
+            px, py = x * cos_a + y * sin_a, -x * sin_a + y * cos_a
+        u, v = px / mpp + ox - off_u, oy - py / mpp - off_v
+        gu, gv = u / cell, v / cell
+        if abs(gu - np.round(gu)) * cell >= 0.01 and abs(gv - np.round(gv)) * cell >= 0.01:
+            continue  # not on a cell's vertical face: on a top, or on the floor slab's
+        du, dv = u - su, v - sv
+        norm = np.sqrt(du * du + dv * dv)
+        if norm == 0.0:
+            continue
+        du, dv = du / norm, dv / norm
+        cx, cy = int(np.floor(u)), int(np.floor(v))
         step_x, step_y = (1 if du > 0 else -1), (1 if dv > 0 else -1)
-        next_x = ((x + 1 if du > 0 else x) - u) / du if du != 0.0 else np.inf  # the ray's t at the next column
-        next_y = ((y + 1 if dv > 0 else y) - v) / dv if dv != 0.0 else np.inf
+        next_x = ((cx + 1 if du > 0 else cx) - u) / du if du != 0.0 else np.inf  # the ray's t at the next column
+        next_y = ((cy + 1 if dv > 0 else cy) - v) / dv if dv != 0.0 else np.inf
         dx = 1.0 / abs(du) if du != 0.0 else np.inf
         dy = 1.0 / abs(dv) if dv != 0.0 else np.inf
         t = 0.0
         while t <= reach:
-            if 0 <= x < w and 0 <= y < h and ink[y, x]:
-                out[i, 0], out[i, 1] = u + du * t, v + dv * t
+            if 0 <= cx < w and 0 <= cy < h and ink[cy, cx]:
                 break
             if next_x < next_y:
-                t, next_x, x = next_x, next_x + dx, x + step_x
+                t, next_x, cx = next_x, next_x + dx, cx + step_x
             else:
-                t, next_y, y = next_y, next_y + dy, y + step_y
+                t, next_y, cy = next_y, next_y + dy, cy + step_y
+        if t > reach or t == 0.0:
+            continue  # no ink within reach, or the hit is on the ink's face already
+        mx, my = (u + du * t + off_u - ox) * mpp, (oy - (v + dv * t + off_v)) * mpp
+        if rotated:
+            mx, my = mx * cos_a - my * sin_a, mx * sin_a + my * cos_a
+        flat = np.hypot(x - sensor[0], y - sensor[1])
+        out[i, 0], out[i, 1] = mx, my
+        if flat > 0.0:
+            out[i, 2] = z + np.hypot(mx - x, my - y) * (z - sensor[2]) / flat
 
 
 Surfaces = CellCentres | InkFaces  # where a model's surfaces lie when not on its boxes' faces
