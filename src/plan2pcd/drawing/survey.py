@@ -305,14 +305,14 @@ def _carry_onto_ink(hits: FloatArray, sensor: FloatArray, ink: npt.NDArray[np.ui
             px, py = x * cos_a + y * sin_a, -x * sin_a + y * cos_a
         u, v = px / mpp + ox - off_u, oy - py / mpp - off_v
         gu, gv = u / cell, v / cell
-        if abs(gu - np.round(gu)) * cell >= 0.01 and abs(gv - np.round(gv)) * cell >= 0.01:
+        if abs(gu - math.floor(gu + 0.5)) * cell >= 0.01 and abs(gv - math.floor(gv + 0.5)) * cell >= 0.01:
             continue  # not on a cell's vertical face: on a top, or on the floor slab's
         du, dv = u - su, v - sv
-        norm = np.sqrt(du * du + dv * dv)
+        norm = math.sqrt(du * du + dv * dv)
         if norm == 0.0:
             continue
         du, dv = du / norm, dv / norm
-        cx, cy = int(np.floor(u)), int(np.floor(v))
+        cx, cy = int(math.floor(u)), int(math.floor(v))
         step_x, step_y = (1 if du > 0 else -1), (1 if dv > 0 else -1)
         next_x = ((cx + 1 if du > 0 else cx) - u) / du if du != 0.0 else np.inf  # the ray's t at the next column
         next_y = ((cy + 1 if dv > 0 else cy) - v) / dv if dv != 0.0 else np.inf
@@ -331,10 +331,10 @@ def _carry_onto_ink(hits: FloatArray, sensor: FloatArray, ink: npt.NDArray[np.ui
         mx, my = (u + du * t + off_u - ox) * mpp, (oy - (v + dv * t + off_v)) * mpp
         if rotated:
             mx, my = mx * cos_a - my * sin_a, mx * sin_a + my * cos_a
-        flat = np.hypot(x - sensor[0], y - sensor[1])
+        flat = math.hypot(x - sensor[0], y - sensor[1])
         out[i, 0], out[i, 1] = mx, my
         if flat > 0.0:
-            out[i, 2] = z + np.hypot(mx - x, my - y) * (z - sensor[2]) / flat
+            out[i, 2] = z + math.hypot(mx - x, my - y) * (z - sensor[2]) / flat
 
 
 Surfaces = CellCentres | InkFaces  # where a model's surfaces lie when not on its boxes' faces
