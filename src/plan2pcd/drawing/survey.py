@@ -312,7 +312,7 @@ def _carry_onto_ink(hits: FloatArray, sensor: FloatArray, ink: npt.NDArray[np.ui
         if norm == 0.0:
             continue
         du, dv = du / norm, dv / norm
-        cx, cy = int(math.floor(u)), int(math.floor(v))
+        cx, cy = math.floor(u), math.floor(v)
         step_x, step_y = (1 if du > 0 else -1), (1 if dv > 0 else -1)
         next_x = ((cx + 1 if du > 0 else cx) - u) / du if du != 0.0 else np.inf  # the ray's t at the next column
         next_y = ((cy + 1 if dv > 0 else cy) - v) / dv if dv != 0.0 else np.inf
