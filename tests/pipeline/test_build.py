@@ -100,9 +100,12 @@ def test_counts_from_the_geometry(tmp_path: Path) -> None:
 
 
 def test_scale_sources_agree(plan: Path) -> None:
-    by_mpp = build_map(plan, metres_per_pixel=MPP)
-    by_dpi = build_map(plan, dpi=254, drawing_scale=100)  # 0.0254 / 254 * 100 = 0.01 m/px
-    by_pair = build_map(plan, pairs=[ScalePair(p1_px=(100, 100), p2_px=(900, 100), length_m=8.0)])
+    # fill: points from the pixels alone. A survey's points lie on the ink's faces, some exactly on a voxel's
+    # boundary, where scales a rounding apart (0.0254 / 254 * 100 is 0.009999999999999998) put them in
+    # neighbouring voxels.
+    by_mpp = build_map(plan, metres_per_pixel=MPP, walls="fill")
+    by_dpi = build_map(plan, dpi=254, drawing_scale=100, walls="fill")  # 0.0254 / 254 * 100 = 0.01 m/px
+    by_pair = build_map(plan, pairs=[ScalePair(p1_px=(100, 100), p2_px=(900, 100), length_m=8.0)], walls="fill")
     assert by_dpi.scale.metres_per_pixel == pytest.approx(MPP)
     assert by_pair.scale.metres_per_pixel == pytest.approx(MPP)
     np.testing.assert_allclose(by_dpi.points, by_mpp.points, atol=1e-6)
