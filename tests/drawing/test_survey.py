@@ -146,6 +146,11 @@ def test_ink_faces_carry_a_hit_along_its_ray_to_the_first_ink_pixel() -> None:
     np.testing.assert_array_equal(faces.move(floor, sensor), floor)
     off_face = np.array([[*to_map.apply(np.array([[11.3, 14.0]]))[0], 1.0]])  # not on a cell's face: stays
     np.testing.assert_array_equal(faces.move(off_face, sensor), off_face)
+    # at the height of a box's top (a counter at 0.8 m), on a cell's boundary by chance: stays
+    counter = InkFaces(ink, 5.0, to_map, (0, 0), 0.0, (0.8, 3.0))
+    on_top = np.array([[*to_map.apply(np.array([[10.0, 14.0]]))[0], 0.8]])
+    np.testing.assert_array_equal(counter.move(on_top, sensor), on_top)
+    assert counter.move(hits, sensor)[0, 0] == pytest.approx(moved[0, 0])  # other heights move as before
     # a ray straight down the sheet (v grows) from (30, 20) meets the diagonal's pixel (30, 30)
     diag_sensor = np.array([30.0, 40.0 - 20.0, 1.0])
     hit = np.array([[*to_map.apply(np.array([[30.0, 25.0]]))[0], 1.0]])  # on the face v = 25, straight down

@@ -267,6 +267,7 @@ class InkFaces:
     to_map: PixelToMap
     offset: tuple[int, int]
     z_floor_m: float
+    flat_z_m: tuple[float, ...] = ()  # the heights of the boxes' horizontal faces (tops, and bottoms above the floor)
 
     def move(self, hits: FloatArray, sensor: FloatArray) -> FloatArray:
         """Map points: the hits of rays from ``sensor`` (x, y, z) on the boxes' vertical faces carried on along their
@@ -277,18 +278,19 @@ class InkFaces:
         _carry_onto_ink(np.ascontiguousarray(hits, dtype=np.float64), np.asarray(sensor, dtype=np.float64), self.ink,
                         float(self.cell), t.metres_per_pixel, float(t.origin_px[0]), float(t.origin_px[1]),
                         math.cos(a), math.sin(a), bool(t.rotate_deg), float(self.offset[0]), float(self.offset[1]),
-                        self.z_floor_m + 1e-6, out)  # fmt: skip
+                        self.z_floor_m + 1e-6, np.array(self.flat_z_m, dtype=np.float64), out)  # fmt: skip
         return out
 
 
 @numba.njit(cache=True, nogil=True)
 def _carry_onto_ink(hits: FloatArray, sensor: FloatArray, ink: npt.NDArray[np.uint8], cell: float, mpp: float,
                     ox: float, oy: float, cos_a: float, sin_a: float, rotated: bool, off_u: float, off_v: float,
-                    z_floor: float, out: FloatArray) -> None:  # fmt: skip
+                    z_floor: float, flat_z: FloatArray, out: FloatArray) -> None:  # fmt: skip
     # One pass over the hits, in the drawing's pixels (PixelToMap's inverse and apply, written out): a hit above
     # the floor that lies on a cell's face (within a hundredth of a pixel of a cell boundary) is carried on along
     # its ray from pixel to pixel, through every pixel the ray crosses (Amanatides and Woo's grid walk), to where it
-    # enters the first ink pixel, at most two cells on; its height goes on along the ray too.
+    # enters the first ink pixel, at most two cells on; its height goes on along the ray too. A hit at the height of
+    # a horizontal face (a box's top, or a bottom above the floor) stays: it may lie on a boundary by chance.
     h, w = ink.shape
     reach = 2.0 * cell
     sx, sy = sensor[0], sensor[1]
@@ -300,13 +302,18 @@ def _carry_onto_ink(hits: FloatArray, sensor: FloatArray, ink: npt.NDArray[np.ui
         out[i, 0], out[i, 1], out[i, 2] = x, y, z
         if z <= z_floor:
             continue
+        on_flat = False
+        for zf in flat_z:
+            on_flat = on_flat or abs(z - zf) < 1e-4
+        if on_flat:
+            continue
         px, py = x, y
         if rotated:
             px, py = x * cos_a + y * sin_a, -x * sin_a + y * cos_a
         u, v = px / mpp + ox - off_u, oy - py / mpp - off_v
         gu, gv = u / cell, v / cell
         if abs(gu - math.floor(gu + 0.5)) * cell >= 0.01 and abs(gv - math.floor(gv + 0.5)) * cell >= 0.01:
-            continue  # not on a cell's vertical face: on a top, or on the floor slab's
+            continue  # not on a cell's vertical face
         du, dv = u - su, v - sv
         norm = math.sqrt(du * du + dv * dv)
         if norm == 0.0:
@@ -341,12 +348,16 @@ Surfaces = CellCentres | InkFaces  # where a model's surfaces lie when not on it
 
 
 def ink_faces(mask: npt.NDArray[np.uint8], parts: Sequence[tuple[npt.NDArray[np.uint8], Spans]], cell: float,
-              to_map: PixelToMap, offset: tuple[int, int], z_floor_m: float) -> InkFaces:
-    """The :class:`InkFaces` of the model :func:`wall_model` makes of ``mask`` and ``parts``."""
+              to_map: PixelToMap, offset: tuple[int, int], z_floor_m: float, z_top_m: float,
+              ceiling_m: float | None = None) -> InkFaces:
+    """The :class:`InkFaces` of the model :func:`wall_model` makes of ``mask`` (walls from ``z_floor_m`` to
+    ``z_top_m``) and ``parts``, under a ceiling at ``ceiling_m`` if any."""
     ink = mask
-    for part, _ in parts:
+    flat = {float(z_top_m)} | ({float(ceiling_m)} if ceiling_m is not None else set())
+    for part, spans in parts:
         ink = np.maximum(ink, part)
-    return InkFaces(np.ascontiguousarray(ink, dtype=np.uint8), cell, to_map, offset, z_floor_m)
+        flat |= {float(z) for span in spans for z in span if z > z_floor_m}
+    return InkFaces(np.ascontiguousarray(ink, dtype=np.uint8), cell, to_map, offset, z_floor_m, tuple(sorted(flat)))
 
 
 def _into_cells(hits: FloatArray, occ: FloatArray, cell: float, to_map: PixelToMap, origin: FloatArray,
@@ -407,7 +418,7 @@ def survey_points(
     else:
         v, f = _layer_mesh(layers, cell_px, to_map, offset, size, e.z_min_m, e.ceiling_m)
         if not cell_centred:
-            onto_ink = ink_faces(mask, parts, cell, to_map, offset, e.z_min_m).move
+            onto_ink = ink_faces(mask, parts, cell, to_map, offset, e.z_min_m, e.height_m, e.ceiling_m).move
     lidar = revised(load_lidar(s.survey_lidar), range_noise_m=0.0)
     rc = Raycaster((v, f), lidar)
     z = e.z_min_m + s.survey_height_m

@@ -544,7 +544,7 @@ def building_surface(walls: DrawingWalls, recipe: BuildRecipe, grid: FloatArray,
     z0 = recipe.extrusion.z_min_m
     if walls.free_mask is None:
         return ink_faces(_survey_mask(walls, recipe), _survey_parts(walls, recipe.extrusion), cell, walls.pixel_to_map,
-                         offset, z0)  # fmt: skip
+                         offset, z0, recipe.extrusion.height_m, recipe.extrusion.ceiling_m)  # fmt: skip
     return CellCentres(grid, cell, walls.pixel_to_map, offset, z0)
 
 
