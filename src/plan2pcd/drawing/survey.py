@@ -260,7 +260,8 @@ class InkFaces:
     so its boxes' faces stand up to a cell in front of the ink's: half a cell (2.5 cm) on average, every wall of a
     room that much nearer. A hit on a box's vertical face is carried on along its ray, over the drawing's pixels
     (``ink``: 1 where any class's ink is, from the pixel ``offset``), to the first ink pixel; a ray that meets no
-    ink within two cells keeps its hit (ink in a corner of the cell the ray only grazes)."""
+    ink within two cells keeps its hit (ink in a corner of the cell the ray only grazes), and so does a hit at one
+    of the heights ``flat_z_m`` of the boxes' horizontal faces (a top lies on a cell's boundary only by chance)."""
 
     ink: npt.NDArray[np.uint8]
     cell: float
